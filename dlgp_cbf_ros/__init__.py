@@ -1,0 +1,1 @@
+"""DLGP-CBF safe navigation for ROS 2 Jazzy: barrier, perception, control and simulator."""
