@@ -1,0 +1,210 @@
+"""The stepping core: robot kinematics, obstacle motion, LiDAR, collisions and episode state.
+
+One ``step(v, w)`` advances one sensor period (the lockstep step), in substeps of at most
+``max_substep`` seconds: the twist follows the command under the acceleration limits once per
+substep, the pose is integrated exactly, and collision and goal are checked after every substep,
+so a fast robot cannot tunnel through a thin obstacle between scans and the event times are
+resolved to a substep. Randomness (scan noise, odometry noise) comes from generators seeded by
+``seed``: the same world, seed and command sequence give bit-identical results.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlgp_cbf_ros.sim.bullet import BulletScene
+from dlgp_cbf_ros.sim.lidar import cast_rays, LidarModel, make_scan
+from dlgp_cbf_ros.sim.robot import integrate_pose, limit_twist, Limits, MODELS, wrap_angle
+
+EPISODE_STATES = ('running', 'goal_reached', 'collision', 'time_limit')
+
+
+@dataclass(frozen=True)
+class Episode:
+    """Episode outcome: ``state`` (in EPISODE_STATES), ``time`` of the event [s], ``reason``."""
+
+    state: str
+    time: float
+    reason: str
+
+    @property
+    def running(self):
+        """True until the goal is reached, a collision happens or time runs out."""
+        return self.state == 'running'
+
+
+class Simulator:
+    """Kinematic TurtleBot3 in a world of moving primitive obstacles, with a simulated LiDAR.
+
+    Parameters
+    ----------
+    world : dlgp_cbf_ros.sim.world.World
+    seed : int
+        Seeds the scan-noise and odometry-noise generators (independent streams).
+    gui : bool
+        Show the pybullet GUI; the default is the headless DIRECT client.
+    max_substep : float
+        Longest integration substep [s].
+
+    Attributes
+    ----------
+    time : float
+        Simulation time [s] (always a whole number of step periods).
+    pose : tuple of float
+        (x [m], y [m], yaw [rad]) of ``base_footprint`` in ``odom``.
+    velocity : tuple of float
+        Actual (v [m/s], w [rad/s]).
+    collided : bool
+        The footprint has touched an obstacle.
+    episode : Episode
+    steps : int
+        Steps taken.
+    """
+
+    def __init__(self, world, seed=0, gui=False, max_substep=0.01):
+        if not max_substep > 0.0:
+            raise ValueError(f'max_substep must be > 0, got {max_substep}')
+        self.world = world
+        self.robot = MODELS[world.robot.model]
+        self.limits = Limits.from_preset(world.robot.preset)
+        self.lidar = LidarModel.from_spec(world.sensor)
+        self.period = world.step_period
+        self.substeps = max(int(math.ceil(self.period / max_substep - 1e-9)), 1)
+        scan_seed, odom_seed = np.random.SeedSequence(int(seed)).spawn(2)
+        self._scan_rng = np.random.default_rng(scan_seed)
+        self._odom_rng = np.random.default_rng(odom_seed)
+        self.steps = 0
+        self.pose = tuple(float(c) for c in world.robot.start)
+        self.velocity = (0.0, 0.0)
+        self.collided = False
+        self.episode = Episode('running', 0.0, '')
+        self.scene = BulletScene(world, gui=gui)
+        self.scene.update(0.0, self.pose)
+        self._check_events(0.0)
+
+    @property
+    def time(self):
+        """Simulation time [s]."""
+        return self.steps * self.period
+
+    def step(self, v, w):
+        """Apply the command (v [m/s], w [rad/s]) for one step period.
+
+        Raises
+        ------
+        ValueError
+            If the command is not finite (the caller decides what to send instead).
+        RuntimeError
+            If the episode has already ended.
+        """
+        if not (math.isfinite(v) and math.isfinite(w)):
+            raise ValueError(f'non-finite command v={v}, w={w}')
+        if not self.episode.running:
+            raise RuntimeError(f'episode ended ({self.episode.state}); no further steps')
+        dt = self.period / self.substeps
+        for substep in range(1, self.substeps + 1):
+            self.velocity = limit_twist(self.velocity, (v, w), self.limits, dt)
+            self.pose = integrate_pose(self.pose, self.velocity, dt)
+            if not self._check_events((self.steps + substep / self.substeps) * self.period):
+                # The robot stops where the event happened; time still completes the step.
+                if self.collided:
+                    self.velocity = (0.0, 0.0)
+                break
+        self.steps += 1
+        if self.episode.running and self.time >= self.world.time_limit - 1e-9:
+            self.episode = Episode('time_limit', self.time,
+                                   f'time limit {self.world.time_limit} s reached')
+        self.scene.update(self.time, self.pose)
+        return self.episode
+
+    def _check_events(self, t):
+        """Update collision / goal state at time ``t``; return whether the episode still runs."""
+        clearance = self._clearance_at(t)
+        if clearance <= 0.0:
+            self.collided = True
+            self.episode = Episode('collision', t, f'footprint touched an obstacle at t={t:.3f} s '
+                                   f'(clearance {clearance:.3f} m)')
+        elif math.dist(self.pose[:2], self.world.goal) <= self.world.goal_tolerance:
+            self.episode = Episode('goal_reached', t, f'within {self.world.goal_tolerance} m of '
+                                   f'the goal at t={t:.3f} s')
+        return self.episode.running
+
+    def _center_distance_at(self, t):
+        if not self.world.obstacles:
+            return math.inf
+        return float(self.world.surface_distances(np.array(self.pose[:2]), t).min())
+
+    def _clearance_at(self, t):
+        return self._center_distance_at(t) - self.robot.footprint_radius
+
+    def min_center_distance(self):
+        """Distance from the robot centre to the nearest obstacle surface now [m] (inf if none)."""
+        return self._center_distance_at(self.time)
+
+    def min_clearance(self):
+        """Distance from the footprint circle to the nearest obstacle surface now [m].
+
+        Negative when overlapping; inf without obstacles.
+        """
+        return self._clearance_at(self.time)
+
+    def sensor_origin(self):
+        """Position of ``base_scan`` in ``odom``, shape (3,) [m] (x = y = 0 in base_footprint)."""
+        return np.array([self.pose[0], self.pose[1], self.lidar.mount_height])
+
+    def cast(self, caster='analytic'):
+        """Exact ray distances now, shape (R, C) [m], +inf for no hit.
+
+        Parameters
+        ----------
+        caster : str
+            ``analytic`` (production, vectorised geometry) or ``pybullet`` (reference).
+        """
+        if caster == 'analytic':
+            return cast_rays(self.lidar, self.sensor_origin(), self.pose[2],
+                             self.world.snapshot(self.time))
+        if caster == 'pybullet':
+            distances = self.scene.cast(self.sensor_origin(), self.lidar.directions(self.pose[2]),
+                                        self.lidar.range_max)
+            distances[distances > self.lidar.range_max] = np.inf
+            return distances
+        raise ValueError(f'caster must be analytic or pybullet, got {caster!r}')
+
+    def scan(self, with_points=False, caster='analytic'):
+        """Capture one scan now (noise drawn from the seeded scan stream).
+
+        Returns
+        -------
+        dlgp_cbf_ros.sim.lidar.Scan
+            LaserScan-equivalent ranges (REP-117) stamped with the current time; with
+            ``with_points`` also the 3-D returns in ``base_scan``.
+        """
+        return make_scan(self.lidar, self.cast(caster), self._scan_rng, self.time, with_points)
+
+    def odometry(self, position_std=0.0, yaw_std=0.0, velocity_std=0.0):
+        """Pose and body twist as wheel odometry would report them, with white Gaussian noise.
+
+        Parameters
+        ----------
+        position_std, yaw_std, velocity_std : float
+            Noise standard deviations [m], [rad], [m/s and rad/s]; 0 gives ground truth.
+
+        Returns
+        -------
+        pose : tuple of float
+            (x, y, yaw) in ``odom``.
+        velocity : tuple of float
+            (v, w) in ``base_footprint``.
+        """
+        stds = np.array([position_std, position_std, yaw_std, velocity_std, velocity_std])
+        if np.any(stds < 0.0) or not np.all(np.isfinite(stds)):
+            raise ValueError(f'noise standard deviations must be finite and >= 0, got {stds}')
+        noise = self._odom_rng.normal(0.0, 1.0, 5) * stds
+        x, y, yaw = self.pose
+        return ((x + noise[0], y + noise[1], wrap_angle(yaw + noise[2])),
+                (self.velocity[0] + noise[3], self.velocity[1] + noise[4]))
+
+    def close(self):
+        """Release the pybullet client."""
+        self.scene.close()

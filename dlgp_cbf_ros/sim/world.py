@@ -1,0 +1,474 @@
+"""World files: schema, validation and the analytic motion and geometry of obstacles.
+
+A world is a YAML mapping (schema in docs/simulator.md). Loading validates every field and rejects
+unknown keys, raising ``ValueError`` that names the source file and the field. Obstacle motion is
+analytic (static, constant velocity, or a waypoint polyline at constant speed), so poses,
+velocities and ground-truth distances are available at any time without running the simulator.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
+
+SENSOR_DEFAULTS = {
+    # VLP-16 at 10 Hz: 0.2 deg azimuth steps, driver range 0.9-100 m, Gazebo's 0.008 m noise.
+    'vlp16': {'horizontal_resolution_deg': 0.2, 'rate_hz': 10.0, 'noise_std': 0.008,
+              'range_min': 0.9, 'range_max': 100.0},
+    # TurtleBot3 LDS-01: 360 beams, 0.12-3.5 m, 5 Hz; 0.01 m noise as in its Gazebo model.
+    'lds01': {'horizontal_resolution_deg': 1.0, 'rate_hz': 5.0, 'noise_std': 0.01,
+              'range_min': 0.12, 'range_max': 3.5},
+}
+# Flattening band in base_footprint z [m]: above the floor (with margin for range noise at
+# grazing rings) and below a door frame.
+DEFAULT_MIN_HEIGHT = 0.05
+DEFAULT_MAX_HEIGHT = 2.0
+DEFAULT_OBSTACLE_HEIGHT = 1.0
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Robot section: model name, preset name and start pose (x [m], y [m], yaw [rad])."""
+
+    model: str
+    preset: str
+    start: tuple
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Sensor section: LiDAR type and its sampling, noise, range and mounting.
+
+    ``mount_height`` is the ``base_scan`` height above ``base_footprint`` [m]; ``min_height`` and
+    ``max_height`` bound the points kept when flattening to a LaserScan (base_footprint z [m]).
+    """
+
+    type: str
+    horizontal_resolution_deg: float
+    rate_hz: float
+    noise_std: float
+    range_min: float
+    range_max: float
+    mount_height: float
+    min_height: float
+    max_height: float
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One obstacle: a vertical prism standing on the floor.
+
+    Attributes
+    ----------
+    name : str
+    shape : str
+        ``cylinder`` or ``box``.
+    radius : float
+        Cylinder radius [m] (0 for boxes).
+    size : tuple of float
+        Box (length along its x, width along its y, height) [m]; for cylinders (2r, 2r, height).
+    height : float
+        Height [m].
+    yaw : float
+        Heading of the box x axis [rad] (kept constant while moving).
+    position : numpy.ndarray, shape (2,)
+        Position at t = 0 [m] (first waypoint for waypoint motion).
+    velocity : numpy.ndarray, shape (2,)
+        Constant velocity [m/s] (zero unless the motion is constant velocity).
+    waypoints : numpy.ndarray, shape (K, 2)
+        Polyline vertices [m] (empty unless the motion is ``waypoints``).
+    speed : float
+        Speed along the waypoints [m/s].
+    loop : bool
+        Waypoints form a closed loop (back to the first one) instead of ending at the last one.
+    """
+
+    name: str
+    shape: str
+    radius: float
+    size: tuple
+    height: float
+    yaw: float
+    position: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    speed: float = 0.0
+    loop: bool = False
+
+    @property
+    def motion(self):
+        """``static``, ``velocity`` or ``waypoints``."""
+        if len(self.waypoints):
+            return 'waypoints'
+        return 'velocity' if np.any(self.velocity != 0.0) else 'static'
+
+    @property
+    def is_dynamic(self):
+        """True if the obstacle ever moves."""
+        return self.motion != 'static'
+
+    @property
+    def bounding_radius(self):
+        """Radius of the vertical cylinder around the centre enclosing the shape [m]."""
+        if self.shape == 'cylinder':
+            return self.radius
+        return 0.5 * math.hypot(self.size[0], self.size[1])
+
+    def position_at(self, t):
+        """Centre position at time ``t`` [s], shape (2,) [m]."""
+        if self.motion == 'velocity':
+            return self.position + self.velocity * t
+        if self.motion == 'static':
+            return self.position.copy()
+        point, _ = self._along_path(t)
+        return point
+
+    def velocity_at(self, t):
+        """Centre velocity at time ``t`` [s], shape (2,) [m/s]."""
+        if self.motion == 'waypoints':
+            return self._along_path(t)[1]
+        return self.velocity.copy()
+
+    def _along_path(self, t):
+        """Return (position, velocity) after travelling ``speed * t`` along the waypoints."""
+        vertices = np.vstack([self.waypoints, self.waypoints[:1]]) if self.loop else self.waypoints
+        segments = np.diff(vertices, axis=0)
+        lengths = np.hypot(segments[:, 0], segments[:, 1])
+        total = float(lengths.sum())
+        travelled = self.speed * max(t, 0.0)
+        if self.loop:
+            travelled = math.fmod(travelled, total)
+        elif travelled >= total:
+            return vertices[-1].copy(), np.zeros(2)
+        ends = np.cumsum(lengths)
+        index = min(int(np.searchsorted(ends, travelled, side='right')), len(lengths) - 1)
+        into = travelled - (ends[index] - lengths[index])
+        direction = segments[index] / lengths[index]
+        return vertices[index] + direction * into, direction * self.speed
+
+
+@dataclass(frozen=True)
+class ObstacleSnapshot:
+    """Obstacle geometry at one instant, as arrays (what casters and distance queries use).
+
+    Attributes
+    ----------
+    is_box : numpy.ndarray of bool, shape (M,)
+    centers : numpy.ndarray, shape (M, 2)
+        Centre positions [m].
+    yaws : numpy.ndarray, shape (M,)
+        Box headings [rad].
+    half_extents : numpy.ndarray, shape (M, 2)
+        Box half length / half width [m]; for cylinders (radius, radius).
+    heights : numpy.ndarray, shape (M,)
+        Heights above the floor [m].
+    """
+
+    is_box: np.ndarray
+    centers: np.ndarray
+    yaws: np.ndarray
+    half_extents: np.ndarray
+    heights: np.ndarray
+
+    @property
+    def bounding_radii(self):
+        """Radius of each shape's enclosing vertical cylinder, shape (M,) [m]."""
+        return np.where(self.is_box, np.hypot(self.half_extents[:, 0], self.half_extents[:, 1]),
+                        self.half_extents[:, 0])
+
+    def grown(self, margin):
+        """Return the snapshot with sides and tops moved outward by ``margin`` [m]."""
+        return ObstacleSnapshot(self.is_box, self.centers, self.yaws, self.half_extents + margin,
+                                self.heights + margin)
+
+    def surface_distances(self, point_xy):
+        """Signed 2-D distance from a point to each obstacle surface, shape (M,) [m].
+
+        Negative inside an obstacle. Obstacles are prisms standing on the floor, so the 2-D
+        distance is the distance to the robot's footprint centre line.
+        """
+        point = _finite_array(point_xy, (2,), 'point_xy')
+        offsets = point - self.centers
+        cos_yaw, sin_yaw = np.cos(self.yaws), np.sin(self.yaws)
+        local = np.stack([cos_yaw * offsets[:, 0] + sin_yaw * offsets[:, 1],
+                          -sin_yaw * offsets[:, 0] + cos_yaw * offsets[:, 1]], axis=1)
+        excess = np.abs(local) - self.half_extents
+        box = (np.hypot(np.maximum(excess[:, 0], 0.0), np.maximum(excess[:, 1], 0.0))
+               + np.minimum(np.maximum(excess[:, 0], excess[:, 1]), 0.0))
+        cylinder = np.hypot(offsets[:, 0], offsets[:, 1]) - self.half_extents[:, 0]
+        return np.where(self.is_box, box, cylinder)
+
+
+@dataclass(frozen=True)
+class World:
+    """A validated world file.
+
+    Attributes
+    ----------
+    name : str
+    source : str
+        File it was loaded from (or ``'<dict>'``).
+    robot : RobotSpec
+    goal : numpy.ndarray, shape (2,)
+        Goal position in ``odom`` [m].
+    goal_tolerance : float
+        The goal is reached when the robot centre is this close to it [m].
+    sensor : SensorSpec
+    time_limit : float
+        Episode time limit [s].
+    obstacles : tuple of Obstacle
+    """
+
+    name: str
+    source: str
+    robot: RobotSpec
+    goal: np.ndarray
+    goal_tolerance: float
+    sensor: SensorSpec
+    time_limit: float
+    obstacles: tuple
+
+    @property
+    def step_period(self):
+        """Scan period = simulation step period [s]."""
+        return 1.0 / self.sensor.rate_hz
+
+    def snapshot(self, t):
+        """Return the obstacle geometry at time ``t`` [s] as an :class:`ObstacleSnapshot`."""
+        count = len(self.obstacles)
+        return ObstacleSnapshot(
+            is_box=np.array([o.shape == 'box' for o in self.obstacles], dtype=bool),
+            centers=self.obstacle_poses(t)[:, :2],
+            yaws=np.array([o.yaw for o in self.obstacles], dtype=float),
+            half_extents=np.array([(0.5 * o.size[0], 0.5 * o.size[1]) for o in self.obstacles],
+                                  dtype=float).reshape(count, 2),
+            heights=np.array([o.height for o in self.obstacles], dtype=float))
+
+    def obstacle_poses(self, t):
+        """Obstacle poses at time ``t`` [s]: shape (M, 3), columns x [m], y [m], yaw [rad]."""
+        poses = np.zeros((len(self.obstacles), 3))
+        for row, obstacle in enumerate(self.obstacles):
+            poses[row, :2] = obstacle.position_at(t)
+            poses[row, 2] = obstacle.yaw
+        return poses
+
+    def obstacle_velocities(self, t):
+        """Obstacle velocities at time ``t`` [s]: shape (M, 2) [m/s]."""
+        return np.array([o.velocity_at(t) for o in self.obstacles], dtype=float).reshape(-1, 2)
+
+    def surface_distances(self, point_xy, t):
+        """Signed distance from ``point_xy`` (2,) [m] to each obstacle surface at ``t``: (M,)."""
+        return self.snapshot(t).surface_distances(point_xy)
+
+
+def load_world(path):
+    """Load and validate a world YAML file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Returns
+    -------
+    World
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, not YAML, or any field is invalid (message names file and field).
+    """
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise ValueError(f'{path}: cannot read world file ({error})') from error
+    except yaml.YAMLError as error:
+        raise ValueError(f'{path}: not valid YAML ({error})') from error
+    return world_from_dict(data, source=str(path))
+
+
+def world_from_dict(data, source='<dict>'):
+    """Validate a world given as a mapping (same rules as :func:`load_world`).
+
+    Raises
+    ------
+    ValueError
+        Naming ``source`` and the offending field.
+    """
+    check = _Checker(source)
+    data = check.mapping(data, 'world', required=('name', 'robot', 'goal'),
+                         optional=('goal_tolerance', 'sensor', 'time_limit', 'obstacles'))
+    robot_data = check.mapping(data['robot'], 'robot', required=('model', 'preset', 'start'))
+    model = check.choice(robot_data['model'], 'robot.model', tuple(MODELS))
+    robot = RobotSpec(model=model,
+                      preset=check.choice(robot_data['preset'], 'robot.preset', tuple(PRESETS)),
+                      start=tuple(check.vector(robot_data['start'], 'robot.start', 3)))
+    sensor = _sensor(check, data.get('sensor', {'type': 'vlp16'}), MODELS[model])
+    obstacles = tuple(_obstacle(check, item, f'obstacles[{index}]', index)
+                      for index, item in enumerate(check.sequence(data.get('obstacles', []),
+                                                                  'obstacles')))
+    return World(name=check.text(data['name'], 'name'), source=source, robot=robot,
+                 goal=np.array(check.vector(data['goal'], 'goal', 2)),
+                 goal_tolerance=check.number(data.get('goal_tolerance', 0.2), 'goal_tolerance',
+                                             low=0.0, strict=True),
+                 sensor=sensor,
+                 time_limit=check.number(data.get('time_limit', 60.0), 'time_limit', low=0.0,
+                                         strict=True),
+                 obstacles=obstacles)
+
+
+def _sensor(check, data, model):
+    keys = ('type', 'horizontal_resolution_deg', 'rate_hz', 'noise_std', 'range_min',
+            'range_max', 'mount_height', 'min_height', 'max_height')
+    data = check.mapping(data, 'sensor', required=('type',), optional=keys[1:])
+    kind = check.choice(data['type'], 'sensor.type', tuple(SENSOR_DEFAULTS))
+    values = dict(SENSOR_DEFAULTS[kind])
+    values.update({
+        'mount_height': model.vlp16_height if kind == 'vlp16' else model.lds01_height,
+        'min_height': DEFAULT_MIN_HEIGHT, 'max_height': DEFAULT_MAX_HEIGHT})
+    for key in keys[1:]:
+        if key in data:
+            values[key] = data[key]
+    number = check.number
+    spec = SensorSpec(
+        type=kind,
+        horizontal_resolution_deg=number(values['horizontal_resolution_deg'],
+                                         'sensor.horizontal_resolution_deg', low=0.01, high=10.0),
+        rate_hz=number(values['rate_hz'], 'sensor.rate_hz', low=0.5, high=100.0),
+        noise_std=number(values['noise_std'], 'sensor.noise_std', low=0.0, high=1.0),
+        range_min=number(values['range_min'], 'sensor.range_min', low=0.0),
+        range_max=number(values['range_max'], 'sensor.range_max', low=0.0, strict=True),
+        mount_height=number(values['mount_height'], 'sensor.mount_height', low=0.0, strict=True),
+        min_height=number(values['min_height'], 'sensor.min_height'),
+        max_height=number(values['max_height'], 'sensor.max_height'))
+    if spec.range_min >= spec.range_max:
+        check.fail('sensor.range_min', f'must be below range_max ({spec.range_max})')
+    if not spec.min_height < spec.mount_height < spec.max_height:
+        check.fail('sensor.min_height', 'the height band [min_height, max_height] must contain '
+                   f'mount_height ({spec.mount_height})')
+    return spec
+
+
+def _obstacle(check, data, where, index):
+    data = check.mapping(data, where, required=('shape',),
+                         optional=('name', 'radius', 'size', 'height', 'position', 'yaw',
+                                   'velocity', 'waypoints', 'speed', 'loop'))
+    shape = check.choice(data['shape'], f'{where}.shape', ('cylinder', 'box'))
+    name = check.text(data.get('name', f'obstacle_{index}'), f'{where}.name')
+    if shape == 'cylinder':
+        if 'size' in data:
+            check.fail(f'{where}.size', 'a cylinder takes radius and height, not size')
+        radius = check.number(check.present(data, 'radius', where), f'{where}.radius', low=0.0,
+                              strict=True)
+        height = check.number(data.get('height', DEFAULT_OBSTACLE_HEIGHT), f'{where}.height',
+                              low=0.0, strict=True)
+        size = (2.0 * radius, 2.0 * radius, height)
+    else:
+        for key in ('radius', 'height'):
+            if key in data:
+                check.fail(f'{where}.{key}', 'a box takes size [x, y, z], not radius or height')
+        size = tuple(check.vector(check.present(data, 'size', where), f'{where}.size', 3))
+        if min(size) <= 0.0:
+            check.fail(f'{where}.size', f'every side must be > 0 (got {list(size)})')
+        radius, height = 0.0, size[2]
+    yaw = check.number(data.get('yaw', 0.0), f'{where}.yaw')
+    common = dict(name=name, shape=shape, radius=radius, size=size, height=height, yaw=yaw)
+    if 'waypoints' in data:
+        for key in ('position', 'velocity'):
+            if key in data:
+                check.fail(f'{where}.{key}', 'waypoint motion starts at the first waypoint; '
+                           f'drop {key}')
+        points = check.sequence(data['waypoints'], f'{where}.waypoints')
+        waypoints = np.array([check.vector(p, f'{where}.waypoints[{i}]', 2)
+                              for i, p in enumerate(points)]).reshape(-1, 2)
+        if len(waypoints) < 2:
+            check.fail(f'{where}.waypoints', 'needs at least two points')
+        if np.any(np.hypot(*np.diff(waypoints, axis=0).T) == 0.0):
+            check.fail(f'{where}.waypoints', 'consecutive waypoints must differ')
+        loop = data.get('loop', False)
+        if not isinstance(loop, bool):
+            check.fail(f'{where}.loop', f'must be true or false (got {loop!r})')
+        if loop and np.array_equal(waypoints[0], waypoints[-1]):
+            check.fail(f'{where}.waypoints', 'a loop closes itself: do not repeat the first '
+                       'waypoint at the end')
+        speed = check.number(check.present(data, 'speed', where), f'{where}.speed', low=0.0,
+                             strict=True)
+        return Obstacle(position=waypoints[0].copy(), waypoints=waypoints, speed=speed,
+                        loop=loop, **common)
+    for key in ('speed', 'loop'):
+        if key in data:
+            check.fail(f'{where}.{key}', 'only meaningful with waypoints')
+    position = np.array(check.vector(check.present(data, 'position', where),
+                                     f'{where}.position', 2))
+    velocity = np.array(check.vector(data.get('velocity', [0.0, 0.0]), f'{where}.velocity', 2))
+    return Obstacle(position=position, velocity=velocity, **common)
+
+
+class _Checker:
+    """Field validators that raise ``ValueError('<source>: <field>: <problem>')``."""
+
+    def __init__(self, source):
+        self.source = source
+
+    def fail(self, where, problem):
+        raise ValueError(f'{self.source}: {where}: {problem}')
+
+    def mapping(self, data, where, required=(), optional=()):
+        if not isinstance(data, dict):
+            self.fail(where, f'must be a mapping (got {type(data).__name__})')
+        unknown = sorted(set(data) - set(required) - set(optional))
+        if unknown:
+            self.fail(f'{where}.{unknown[0]}' if where != 'world' else unknown[0],
+                      f'unknown key (allowed: {", ".join(required + optional)})')
+        for key in required:
+            self.present(data, key, where)
+        return data
+
+    def present(self, data, key, where):
+        if key not in data:
+            self.fail(key if where == 'world' else f'{where}.{key}', 'required field missing')
+        return data[key]
+
+    def sequence(self, data, where):
+        if not isinstance(data, (list, tuple)):
+            self.fail(where, f'must be a list (got {type(data).__name__})')
+        return data
+
+    def text(self, data, where):
+        if not isinstance(data, str) or not data:
+            self.fail(where, f'must be a non-empty string (got {data!r})')
+        return data
+
+    def choice(self, data, where, choices):
+        if data not in choices:
+            self.fail(where, f'must be one of {", ".join(choices)} (got {data!r})')
+        return data
+
+    def number(self, data, where, low=None, high=None, strict=False):
+        if isinstance(data, bool) or not isinstance(data, (int, float)) or not math.isfinite(data):
+            self.fail(where, f'must be a finite number (got {data!r})')
+        value = float(data)
+        if low is not None and (value < low or (strict and value == low)):
+            self.fail(where, f'must be {">" if strict else ">="} {low} (got {value})')
+        if high is not None and value > high:
+            self.fail(where, f'must be <= {high} (got {value})')
+        return value
+
+    def vector(self, data, where, length):
+        values = self.sequence(data, where)
+        if len(values) != length:
+            self.fail(where, f'must have {length} numbers (got {len(values)})')
+        return [self.number(v, f'{where}[{i}]') for i, v in enumerate(values)]
+
+
+def _finite_array(values, shape, name):
+    array = np.asarray(values, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f'{name} must have shape {shape}, got {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} must be finite, got {array}')
+    return array

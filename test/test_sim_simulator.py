@@ -1,0 +1,101 @@
+"""Stepping core: odometry under limits, collisions, goal and time limit, determinism."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dlgp_cbf_ros.resources import world_path
+from dlgp_cbf_ros.sim.simulator import Simulator
+from dlgp_cbf_ros.sim.world import load_world, world_from_dict
+
+
+def straight_world(obstacles=(), time_limit=30.0, goal=(20.0, 0.0)):
+    return world_from_dict({
+        'name': 'test', 'robot': {'model': 'burger', 'preset': 'paper', 'start': [0, 0, 0]},
+        'goal': list(goal), 'time_limit': time_limit, 'obstacles': list(obstacles)})
+
+
+@pytest.fixture
+def make_sim():
+    created = []
+
+    def make(world, **kwargs):
+        created.append(Simulator(world, **kwargs))
+        return created[-1]
+    yield make
+    for sim in created:
+        sim.close()
+
+
+def test_odometry_integrates_commands_under_the_limits(make_sim):
+    sim = make_sim(straight_world())
+    for _ in range(20):  # 2 s at a command above the 0.8 m/s cap
+        sim.step(1.0, 0.0)
+    # Ramp at 1 m/s^2 in 0.01 s zero-order-hold substeps for 0.8 s, then 1.2 s at 0.8 m/s.
+    ramp = sum(0.01 * 0.01 * k for k in range(1, 81))
+    assert sim.time == pytest.approx(2.0)
+    assert sim.pose[0] == pytest.approx(ramp + 1.2 * 0.8, abs=1e-9)
+    assert sim.velocity == (pytest.approx(0.8), 0.0)
+    sim.step(0.0, 10.0)  # turn: w ramps at 4 rad/s^2 for 0.1 s, v decelerates to 0.7
+    assert sim.velocity == (pytest.approx(0.7), pytest.approx(0.4))
+
+
+def test_collision_detected_when_driven_into_an_obstacle(make_sim):
+    sim = make_sim(straight_world([{'shape': 'cylinder', 'radius': 0.3, 'position': [2.0, 0.0]}]))
+    while sim.episode.running:
+        sim.step(0.8, 0.0)
+    assert sim.episode.state == 'collision' and sim.collided
+    # Stopped at the first substep of contact: at most one substep of travel inside.
+    assert -0.8 * 0.01 <= sim.min_clearance() <= 0.0
+    assert sim.velocity == (0.0, 0.0)
+    with pytest.raises(RuntimeError, match='episode ended'):
+        sim.step(0.1, 0.0)
+
+
+def test_clearance_is_center_distance_minus_footprint_radius(make_sim):
+    sim = make_sim(straight_world([{'shape': 'cylinder', 'radius': 0.5, 'position': [3.0, 0.0]}]))
+    assert sim.min_center_distance() == pytest.approx(2.5)
+    assert sim.min_clearance() == pytest.approx(2.5 - 0.124)
+    assert make_sim(straight_world()).min_clearance() == math.inf
+
+
+def test_goal_reached_and_time_limit_end_the_episode(make_sim):
+    sim = make_sim(load_world(world_path('empty')))
+    while sim.episode.running:
+        sim.step(0.65, 0.0)
+    assert sim.episode.state == 'goal_reached'
+    assert math.dist(sim.pose[:2], sim.world.goal) <= sim.world.goal_tolerance
+    assert sim.episode.time < sim.time + 1e-9
+    slow = make_sim(straight_world(time_limit=1.0))
+    while slow.episode.running:
+        slow.step(0.1, 0.0)
+    assert slow.episode.state == 'time_limit' and slow.time == pytest.approx(1.0)
+
+
+def test_non_finite_command_raises(make_sim):
+    with pytest.raises(ValueError, match='non-finite'):
+        make_sim(straight_world()).step(math.inf, 0.0)
+
+
+def run(world, seed, steps=40):
+    sim = Simulator(world, seed=seed)
+    try:
+        trace = []
+        for k in range(steps):
+            ranges = sim.scan().ranges
+            odometry = sim.odometry(0.01, 0.01, 0.01)
+            # A deterministic reactive "controller" so that scans feed back into the trajectory.
+            front = ranges[np.isfinite(ranges) & (ranges > 0)]
+            sim.step(0.6, 0.5 if front.size and front.min() < 2.0 else 0.0)
+            trace.append((*sim.pose, *sim.velocity, *odometry[0], float(np.sum(front))))
+        return np.array(trace)
+    finally:
+        sim.close()
+
+
+def test_same_world_and_seed_give_identical_runs():
+    world = load_world(world_path('one_crossing'))
+    first, second = run(world, seed=3), run(world, seed=3)
+    np.testing.assert_array_equal(first, second)
+    assert not np.array_equal(first, run(world, seed=4))
