@@ -1,0 +1,37 @@
+# Perception node parameters (paper section III-A; published MPC-DCBF values where given).
+perception_node:
+  ros__parameters:
+    sync_mode: exact
+    frame_id: odom
+    resolution: 0.1
+    grid_size: 12.0
+    scan_offset_x: 0.0
+    scan_offset_y: 0.0
+    scan_offset_yaw: 0.0
+    cluster_eps: 0.5
+    cluster_min_samples: 4
+    max_cluster_extent: 3.0
+    max_cluster_cells: 500
+    max_frame_gap: 1.0
+    min_semi_axis: 0.05
+    shape_aware_centres: true
+    circle_max_radius: 1.0
+    circle_max_rms: 0.02
+    circle_min_points: 6
+    gate_distance: 1.0
+    confirm_hits: 3
+    max_misses: 5
+    max_tracks: 128
+    velocity_significance: 2.5
+    jerk_noise_density: 0.05
+    shape_noise_density: 0.01
+    theta_noise_density: 0.1
+    position_noise: 0.02
+    axis_noise: 0.05
+    theta_noise: 0.2
+    initial_speed_std: 1.5
+    initial_accel_std: 1.0
+    pose_history: 2.0
+    max_pose_extrapolation: 0.0
+    odom_timeout: 0.5
+    max_pending_scans: 5

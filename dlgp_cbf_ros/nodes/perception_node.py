@@ -1,0 +1,289 @@
+"""ROS 2 node of the local perception pipeline (paper section III-A).
+
+Subscribes ``scan`` (sensor-data QoS) and ``odom``; for every scan paired with a robot pose at its
+stamp publishes ``obstacle_grid``, ``obstacle_cells``, ``tracked_obstacles``,
+``tracked_obstacles/markers`` and ``diagnostics`` (see docs/interfaces.md and docs/perception.md).
+A scan without a trustworthy pose is dropped (and reported on ``diagnostics``): nothing is
+published for it.
+"""
+
+from array import array
+from collections import deque
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Point
+from nav_msgs.msg import OccupancyGrid, Odometry
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import LaserScan, PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from dlgp_cbf_ros.nodes.common import (declare_parameters, make_cloud, make_status, MAP_QOS,
+                                       ParamSpec, RELIABLE_QOS, run_node, SENSOR_SUB_QOS,
+                                       stamp_to_sec)
+from dlgp_cbf_ros.perception.kalman import KalmanParams
+from dlgp_cbf_ros.perception.measurement import ShapeParams
+from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
+from dlgp_cbf_ros.perception.pose_buffer import NO_EXACT_MATCH, NOT_YET, PoseBuffer, TOO_OLD
+from dlgp_cbf_ros.perception.tracking import TrackerParams
+
+NODE_NAME = 'perception_node'
+DESCRIPTION = ('perception_node: LaserScan + odometry -> robot-centred obstacle grid, DBSCAN '
+               'clusters, bounding ellipses, Kalman tracks and the per-cell velocity grid.')
+
+PARAMETERS = (
+    ParamSpec('sync_mode', 'exact', 'exact: pair each scan with the odometry of the identical '
+              'stamp (lockstep); latest: interpolate the odometry at the scan stamp',
+              choices=('exact', 'latest')),
+    ParamSpec('frame_id', 'odom', 'world frame of every output'),
+    ParamSpec('resolution', 0.1, 'grid cell edge', 0.01, 1.0, unit='m'),
+    ParamSpec('grid_size', 12.0, 'edge of the square robot-centred grid', 1.0, 100.0, unit='m'),
+    ParamSpec('scan_offset_x', 0.0, 'LiDAR x in base_footprint', -5.0, 5.0, unit='m'),
+    ParamSpec('scan_offset_y', 0.0, 'LiDAR y in base_footprint', -5.0, 5.0, unit='m'),
+    ParamSpec('scan_offset_yaw', 0.0, 'LiDAR yaw in base_footprint', -math.pi, math.pi,
+              unit='rad'),
+    ParamSpec('cluster_eps', 0.5, 'DBSCAN neighbourhood radius', 0.01, 5.0, unit='m'),
+    ParamSpec('cluster_min_samples', 4, 'DBSCAN core-point count (point included)', 1, 100),
+    ParamSpec('max_cluster_extent', 3.0, 'larger clusters (bounding-box diagonal) stay '
+              'untracked obstacles', 0.1, 100.0, unit='m'),
+    ParamSpec('max_cluster_cells', 500, 'clusters with more cells stay untracked obstacles',
+              1, 1000000),
+    ParamSpec('max_frame_gap', 1.0, 'a longer time between scans resets the tracks', 0.01,
+              100.0, unit='s'),
+    ParamSpec('min_semi_axis', 0.05, 'lower bound of ellipse semi-axes', 0.001, 1.0, unit='m'),
+    ParamSpec('shape_aware_centres', True, 'track round obstacles by a fitted circle centre '
+              '(false: minimum bounding ellipse only, as published)'),
+    ParamSpec('circle_max_radius', 1.0, 'largest radius of the circle model', 0.01, 10.0,
+              unit='m'),
+    ParamSpec('circle_max_rms', 0.02, 'largest RMS residual of the circle model', 0.001, 1.0,
+              unit='m'),
+    ParamSpec('circle_min_points', 6, 'fewest endpoints for the circle model', 3, 10000),
+    ParamSpec('gate_distance', 1.0, 'association gate d_max', 0.01, 10.0, unit='m'),
+    ParamSpec('confirm_hits', 3, 'updates before a track is published', 1, 100),
+    ParamSpec('max_misses', 5, 'missed scans before a confirmed track is deleted', 0, 1000),
+    ParamSpec('max_tracks', 128, 'simultaneous tracks; ids are in [0, max_tracks)', 1, 100000),
+    ParamSpec('velocity_significance', 2.5, 'report a velocity only if its Mahalanobis norm '
+              'is at least this (0: always)', 0.0, 10.0),
+    ParamSpec('jerk_noise_density', 0.05, 'white-jerk spectral density of the centre', 1e-6,
+              100.0, unit='m^2/s^5'),
+    ParamSpec('shape_noise_density', 0.01, 'random-walk density of the semi-axes', 1e-8, 10.0,
+              unit='m^2/s'),
+    ParamSpec('theta_noise_density', 0.1, 'random-walk density of the orientation', 1e-8, 10.0,
+              unit='rad^2/s'),
+    ParamSpec('position_noise', 0.02, 'measurement noise of the centre', 1e-4, 10.0, unit='m'),
+    ParamSpec('axis_noise', 0.05, 'measurement noise of the semi-axes', 1e-4, 10.0, unit='m'),
+    ParamSpec('theta_noise', 0.2, 'measurement noise of the orientation', 1e-4, 10.0,
+              unit='rad'),
+    ParamSpec('initial_speed_std', 1.5, 'prior velocity std of a new track', 1e-3, 100.0,
+              unit='m/s'),
+    ParamSpec('initial_accel_std', 1.0, 'prior acceleration std of a new track', 1e-3, 100.0,
+              unit='m/s^2'),
+    ParamSpec('pose_history', 2.0, 'odometry kept for interpolation', 0.1, 60.0, unit='s'),
+    ParamSpec('max_pose_extrapolation', 0.0, 'latest mode: extrapolate the pose at most this '
+              'past the newest odometry', 0.0, 1.0, unit='s'),
+    ParamSpec('odom_timeout', 0.5, 'a scan still without a pose after waiting this long '
+              '(wall clock) is dropped: stale odometry', 0.01, 60.0, unit='s'),
+    ParamSpec('max_pending_scans', 5, 'scans kept while waiting for their pose', 1, 100),
+)
+
+
+def pipeline_params(values):
+    """Build :class:`PerceptionParams` from the declared parameter values."""
+    return PerceptionParams(
+        resolution=values.resolution, grid_size=values.grid_size,
+        scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),
+        cluster_eps=values.cluster_eps, cluster_min_samples=values.cluster_min_samples,
+        max_cluster_extent=values.max_cluster_extent,
+        max_cluster_cells=values.max_cluster_cells, max_frame_gap=values.max_frame_gap,
+        shape=ShapeParams(values.min_semi_axis, values.shape_aware_centres,
+                          values.circle_max_radius, values.circle_max_rms,
+                          values.circle_min_points),
+        tracker=TrackerParams(
+            values.gate_distance, values.confirm_hits, values.max_misses, values.max_tracks,
+            values.velocity_significance, values.min_semi_axis,
+            KalmanParams(values.jerk_noise_density, values.shape_noise_density,
+                         values.theta_noise_density, values.position_noise, values.axis_noise,
+                         values.theta_noise, values.initial_speed_std,
+                         values.initial_accel_std)))
+
+
+def yaw_of(quaternion):
+    """Yaw [rad] of a ``geometry_msgs/Quaternion`` (rotation about z)."""
+    q = quaternion
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def grid_message(header, result):
+    """``nav_msgs/OccupancyGrid`` of M_o: 0 free, 100 occupied, row-major from cell (0, 0)."""
+    geometry = result.geometry
+    msg = OccupancyGrid(header=header)
+    msg.info.map_load_time = header.stamp
+    msg.info.resolution = geometry.resolution
+    msg.info.width = geometry.width
+    msg.info.height = geometry.height
+    msg.info.origin.position.x = geometry.origin_x
+    msg.info.origin.position.y = geometry.origin_y
+    msg.info.origin.orientation.w = 1.0
+    msg.data = array('b', (result.grid.astype(np.int8) * 100).tobytes())
+    return msg
+
+
+def cells_message(header, result):
+    """``obstacle_cells``: float32 x, y, vx, vy and int32 track_id per occupied cell."""
+    centres, velocities = result.cell_centres, result.cell_velocities
+    return make_cloud(header, {
+        'x': centres[:, 0].astype(np.float32), 'y': centres[:, 1].astype(np.float32),
+        'vx': velocities[:, 0].astype(np.float32), 'vy': velocities[:, 1].astype(np.float32),
+        'track_id': result.cell_track_ids.astype(np.int32)})
+
+
+TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay')
+
+
+def tracks_message(header, result):
+    """``tracked_obstacles``: float64 ellipse/velocity/acceleration fields and int32 id."""
+    columns = {name: np.array([getattr(t, name) for t in result.tracks], dtype=np.float64)
+               for name in TRACK_FIELDS}
+    columns['id'] = np.array([t.id for t in result.tracks], dtype=np.int32)
+    return make_cloud(header, columns)
+
+
+def markers_message(header, result):
+    """Build the RViz markers: one ellipse, velocity arrow and id label per confirmed track."""
+    markers = [Marker(header=header, action=Marker.DELETEALL)]
+    for track in result.tracks:
+        ellipse = Marker(header=header, ns='ellipses', id=track.id, type=Marker.CYLINDER)
+        ellipse.pose.position.x, ellipse.pose.position.y = track.x, track.y
+        ellipse.pose.orientation.z = math.sin(track.theta / 2.0)
+        ellipse.pose.orientation.w = math.cos(track.theta / 2.0)
+        ellipse.scale.x, ellipse.scale.y, ellipse.scale.z = 2.0 * track.a, 2.0 * track.b, 0.05
+        ellipse.color.r, ellipse.color.g, ellipse.color.b, ellipse.color.a = 1.0, 0.5, 0.0, 0.5
+        arrow = Marker(header=header, ns='velocities', id=track.id, type=Marker.ARROW)
+        arrow.points = [Point(x=track.x, y=track.y),
+                        Point(x=track.x + track.vx, y=track.y + track.vy)]
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.04, 0.08, 0.1
+        arrow.color.r, arrow.color.a = 1.0, 1.0
+        label = Marker(header=header, ns='ids', id=track.id, type=Marker.TEXT_VIEW_FACING,
+                       text=str(track.id))
+        label.pose.position.x, label.pose.position.y = track.x, track.y
+        label.pose.position.z = 0.3
+        label.scale.z = 0.25
+        label.color.r = label.color.g = label.color.b = label.color.a = 1.0
+        markers += [ellipse, arrow, label]
+    return MarkerArray(markers=markers)
+
+
+class PerceptionNode(Node):
+    """Thin ROS wrapper around :class:`PerceptionPipeline`; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        self.values = declare_parameters(self, PARAMETERS)
+        self.exact = self.values.sync_mode == 'exact'
+        self.pipeline = PerceptionPipeline(pipeline_params(self.values))
+        self.poses = PoseBuffer(self.values.pose_history, self.values.max_pose_extrapolation)
+        self.pending = deque()
+        self.last_scan_stamp = None
+        self.grid_pub = self.create_publisher(OccupancyGrid, 'obstacle_grid', MAP_QOS)
+        self.cells_pub = self.create_publisher(PointCloud2, 'obstacle_cells', RELIABLE_QOS)
+        self.tracks_pub = self.create_publisher(PointCloud2, 'tracked_obstacles', RELIABLE_QOS)
+        self.markers_pub = self.create_publisher(MarkerArray, 'tracked_obstacles/markers',
+                                                 RELIABLE_QOS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_subscription(LaserScan, 'scan', self.on_scan, SENSOR_SUB_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_SUB_QOS)
+        # Steady clock: waiting for odometry must expire even when sim time stands still.
+        self.create_timer(self.values.odom_timeout / 2.0, self.process_pending,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def on_odom(self, msg):
+        """Store the pose; odometry older than the newest is ignored (and reported)."""
+        pose = msg.pose.pose
+        stamp = stamp_to_sec(msg.header.stamp)
+        try:
+            accepted = self.poses.add(stamp, (pose.position.x, pose.position.y,
+                                              yaw_of(pose.orientation)))
+        except ValueError as error:
+            self.report(DiagnosticStatus.WARN, f'odometry ignored: {error}', stamp)
+            return
+        if not accepted:
+            self.report(DiagnosticStatus.WARN, 'out-of-order odometry ignored', stamp)
+        self.process_pending()
+
+    def on_scan(self, msg):
+        """Queue the scan until its pose is known; out-of-order scans are dropped."""
+        stamp = stamp_to_sec(msg.header.stamp)
+        newest = self.pending[-1][0] if self.pending else self.last_scan_stamp
+        if newest is not None and stamp <= newest:
+            self.report(DiagnosticStatus.WARN, f'out-of-order scan dropped ({stamp} after '
+                        f'{newest})', stamp)
+            return
+        self.pending.append((stamp, msg, time.monotonic()))
+        if len(self.pending) > self.values.max_pending_scans:
+            dropped = self.pending.popleft()[0]
+            self.report(DiagnosticStatus.WARN, 'scan dropped: no pose before '
+                        f'{self.values.max_pending_scans} newer scans', dropped)
+        self.process_pending()
+
+    def process_pending(self):
+        """Process queued scans, oldest first, as soon as their pose is available."""
+        while self.pending:
+            stamp, msg, arrival = self.pending[0]
+            lookup = self.poses.lookup(stamp, exact=self.exact)
+            if lookup.pose is None:
+                waited = time.monotonic() - arrival
+                if lookup.status == NOT_YET and waited <= self.values.odom_timeout:
+                    return      # wait for odometry at or after the scan stamp
+                reason = {TOO_OLD: 'older than the odometry history',
+                          NO_EXACT_MATCH: 'no odometry with the same stamp (exact sync)',
+                          NOT_YET: 'stale odometry'}[lookup.status]
+                self.pending.popleft()
+                self.report(DiagnosticStatus.WARN, f'scan dropped: {reason}', stamp)
+                continue
+            self.pending.popleft()
+            self.last_scan_stamp = stamp
+            self.process_scan(stamp, msg, lookup.pose)
+
+    def process_scan(self, stamp, msg, pose):
+        """Run the pipeline on one scan and publish every output with the scan stamp."""
+        angles = msg.angle_min + msg.angle_increment * np.arange(len(msg.ranges))
+        try:
+            result = self.pipeline.process(np.asarray(msg.ranges, dtype=float), angles, pose,
+                                           stamp, msg.range_min, msg.range_max)
+        except ValueError as error:
+            self.report(DiagnosticStatus.ERROR, f'scan rejected: {error}', stamp)
+            return
+        header = Header(stamp=msg.header.stamp, frame_id=self.values.frame_id)
+        self.grid_pub.publish(grid_message(header, result))
+        self.cells_pub.publish(cells_message(header, result))
+        self.tracks_pub.publish(tracks_message(header, result))
+        self.markers_pub.publish(markers_message(header, result))
+        status = result.status
+        level = DiagnosticStatus.WARN if status.degraded else DiagnosticStatus.OK
+        self.report(level, '; '.join(status.reasons) or 'ok', stamp, {
+            'valid_returns': status.valid_returns, 'dropped_returns': status.dropped_returns,
+            'cells': len(result.cell_centres), 'clusters': status.clusters,
+            'skipped_clusters': status.skipped_clusters, 'tracks': status.tracks})
+
+    def report(self, level, message, stamp, values=None):
+        """Publish one ``DiagnosticArray`` about the scan or odometry of ``stamp`` [s]."""
+        entries = {'stamp': float(stamp), **(values or {})}
+        array_msg = DiagnosticArray()
+        array_msg.header.stamp = self.get_clock().now().to_msg()
+        array_msg.status = [make_status(NODE_NAME, level, message, entries)]
+        self.diagnostics_pub.publish(array_msg)
+        if level != DiagnosticStatus.OK:
+            self.get_logger().debug(message)
+
+
+def main(args=None):
+    """Entry point of ``ros2 run dlgp_cbf_ros perception_node``."""
+    return run_node(lambda: PerceptionNode(), PARAMETERS, DESCRIPTION, args)
+
+
+if __name__ == '__main__':
+    main()

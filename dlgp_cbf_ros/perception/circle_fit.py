@@ -1,0 +1,74 @@
+"""Least-squares circle fit to the raw endpoints of one cluster (shape-aware centre).
+
+A LiDAR sees only the near side of an obstacle, and the centre of the bounding ellipse of that
+arc moves with the viewpoint: the published pipeline turns this into a spurious velocity of static
+obstacles. For round obstacles the centre of the fitted circle does not depend on which part of
+the rim is visible, so the tracker measures it instead.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CircleFit:
+    """Geometric least-squares circle.
+
+    Attributes
+    ----------
+    centre : numpy.ndarray, shape (2,)
+        [m].
+    radius : float
+        [m].
+    rms : float
+        Root-mean-square radial residual of the points [m].
+    """
+
+    centre: np.ndarray
+    radius: float
+    rms: float
+
+
+def fit_circle(points, iterations=3):
+    """Fit a circle: algebraic (Kasa) start, then Gauss-Newton on the geometric residuals.
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (N, 2)
+        N >= 3 points [m].
+    iterations : int
+        Gauss-Newton steps (the Kasa fit is biased towards small radii on short arcs).
+
+    Returns
+    -------
+    CircleFit or None
+        None when the points are (nearly) collinear and no finite circle fits them.
+    """
+    if len(points) < 3:
+        return None
+    mean = points.mean(axis=0)
+    local = points - mean          # centring keeps the normal equations well conditioned
+    design = np.column_stack([2.0 * local, np.ones(len(local))])
+    target = np.einsum('ij,ij->i', local, local)
+    normal = design.T @ design
+    if np.linalg.cond(normal) > 1e12:
+        return None
+    solution = np.linalg.solve(normal, design.T @ target)
+    centre = solution[:2]
+    radius_sq = solution[2] + centre @ centre
+    if not radius_sq > 0.0:
+        return None
+    radius = np.sqrt(radius_sq)
+    for _ in range(iterations):
+        offsets = local - centre
+        distances = np.hypot(offsets[:, 0], offsets[:, 1])
+        if np.any(distances == 0.0):
+            return None
+        jacobian = np.column_stack([-offsets / distances[:, None], -np.ones(len(local))])
+        step = np.linalg.solve(jacobian.T @ jacobian, jacobian.T @ (radius - distances))
+        centre = centre + step[:2]
+        radius = radius + step[2]
+    distances = np.hypot(*(local - centre).T)
+    rms = float(np.sqrt(np.mean((distances - radius) ** 2)))
+    return CircleFit(centre + mean, float(radius), rms)

@@ -1,0 +1,71 @@
+"""DBSCAN segmentation of occupied cell centres into obstacle clusters."""
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.cluster import DBSCAN
+
+
+@dataclass(frozen=True)
+class Clusters:
+    """Result of segmenting N cell centres.
+
+    Attributes
+    ----------
+    members : list of numpy.ndarray
+        Indices (into the centres) of each kept cluster.
+    skipped : list of numpy.ndarray
+        Indices of clusters larger than the size limits (walls, buildings), or reaching within
+        ``eps`` of the grid edge (cut by it: their visible part, hence their centre, moves with
+        the robot). Their cells stay obstacles for the barrier, only without a track or
+        velocity.
+    noise : numpy.ndarray
+        Indices DBSCAN left unclustered (also kept as untracked obstacles).
+    """
+
+    members: list
+    skipped: list
+    noise: np.ndarray
+
+
+def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
+    """Segment cell centres with DBSCAN and set aside clusters too large to track.
+
+    Parameters
+    ----------
+    centres : numpy.ndarray, shape (N, 2)
+        Occupied cell centres in ``odom`` [m].
+    eps : float
+        DBSCAN neighbourhood radius [m] (published: 0.5).
+    min_samples : int
+        DBSCAN core-point count, the point itself included (published: 4).
+    max_extent : float
+        Clusters whose axis-aligned bounding-box diagonal exceeds this are skipped [m]
+        (published: 3). The diagonal bounds every pairwise distance from above.
+    max_cells : int
+        Clusters with more cells are skipped (published: 500).
+    interior : tuple of float
+        ``(x_min, y_min, x_max, y_max)`` [m]: clusters with a centre outside are skipped (the
+        grid bounds shrunk by ``eps``).
+
+    Returns
+    -------
+    Clusters
+    """
+    if len(centres) == 0:
+        return Clusters([], [], np.zeros(0, dtype=np.int64))
+    labels = DBSCAN(eps=eps, min_samples=min_samples, algorithm='kd_tree').fit_predict(centres)
+    order = np.argsort(labels, kind='stable')
+    boundaries = np.flatnonzero(np.diff(labels[order])) + 1
+    members, skipped, noise = [], [], np.zeros(0, dtype=np.int64)
+    for group in np.split(order, boundaries):
+        if labels[group[0]] < 0:
+            noise = group
+            continue
+        span = np.ptp(centres[group], axis=0)
+        too_large = len(group) > max_cells or float(np.hypot(*span)) > max_extent
+        low, high = centres[group].min(axis=0), centres[group].max(axis=0)
+        cut = (low[0] < interior[0] or low[1] < interior[1] or high[0] > interior[2]
+               or high[1] > interior[3])
+        (skipped if too_large or cut else members).append(group)
+    return Clusters(members, skipped, noise)

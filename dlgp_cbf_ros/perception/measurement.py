@@ -1,0 +1,92 @@
+"""Per-cluster obstacle measurement: minimum bounding ellipse, or a circle for round obstacles."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlgp_cbf_ros.perception.circle_fit import fit_circle
+from dlgp_cbf_ros.perception.min_ellipse import Ellipse, min_bounding_ellipse
+
+
+@dataclass(frozen=True)
+class ShapeParams:
+    """Parameters of :func:`measure_cluster`.
+
+    Attributes
+    ----------
+    min_semi_axis : float
+        Lower bound of the ellipse semi-axes [m].
+    shape_aware_centres : bool
+        Use the circle model for round obstacles (False: published behaviour, MBE only).
+    circle_max_radius : float
+        Largest radius accepted for the circle model [m].
+    circle_max_rms : float
+        Largest RMS radial residual of the raw endpoints accepted for the circle model [m].
+    circle_min_points : int
+        Fewest raw endpoints for the circle model.
+    """
+
+    min_semi_axis: float = 0.05
+    shape_aware_centres: bool = True
+    circle_max_radius: float = 1.0
+    circle_max_rms: float = 0.02
+    circle_min_points: int = 6
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Measured obstacle of one cluster.
+
+    Attributes
+    ----------
+    ellipse : Ellipse
+        Contains every cell centre of the cluster.
+    round : bool
+        True if it is a fitted circle: its orientation carries no information.
+    occluded : bool
+        True if a nearer object hides part of it: its centre is less reliable.
+    """
+
+    ellipse: Ellipse
+    round: bool
+    occluded: bool = False
+
+
+def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
+    """Measure one cluster.
+
+    The circle model is used when the raw endpoints lie on a circle (RMS residual and radius
+    within limits) whose centre is behind the rim as seen from the sensor (the LiDAR sees the
+    outside of a convex obstacle). The measured ellipse is then that circle, enlarged if needed to
+    contain every cell centre: it covers the hidden side of the obstacle and its centre does not
+    move with the viewpoint. Otherwise it is the minimum bounding ellipse of the cell centres
+    (paper).
+
+    Parameters
+    ----------
+    cell_centres : numpy.ndarray, shape (N, 2)
+        Occupied cell centres of the cluster in ``odom`` [m].
+    endpoints : numpy.ndarray, shape (M, 2)
+        Raw scan endpoints falling in those cells [m].
+    sensor_xy : numpy.ndarray, shape (2,)
+        LiDAR position in ``odom`` [m].
+    params : ShapeParams
+    occluded : bool
+        Passed through to the measurement (see :mod:`~dlgp_cbf_ros.perception.occlusion`).
+
+    Returns
+    -------
+    Measurement
+    """
+    if params.shape_aware_centres and len(endpoints) >= params.circle_min_points:
+        circle = fit_circle(endpoints)
+        if (circle is not None and circle.radius <= params.circle_max_radius
+                and circle.rms <= params.circle_max_rms):
+            rim_range = np.mean(np.hypot(*(endpoints - sensor_xy).T))
+            if np.hypot(*(circle.centre - sensor_xy)) > rim_range:
+                reach = np.max(np.hypot(*(cell_centres - circle.centre).T))
+                radius = max(circle.radius, float(reach), params.min_semi_axis)
+                ellipse = Ellipse(float(circle.centre[0]), float(circle.centre[1]),
+                                  radius, radius, 0.0)
+                return Measurement(ellipse, True, occluded)
+    return Measurement(min_bounding_ellipse(cell_centres, params.min_semi_axis), False, occluded)

@@ -1,0 +1,132 @@
+"""Tracking: filter conventions, track life cycle, and the velocity acceptance figures."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dlgp_cbf_ros.perception.kalman import EllipseKalmanFilter, KalmanParams
+from dlgp_cbf_ros.perception.measurement import Measurement, ShapeParams
+from dlgp_cbf_ros.perception.min_ellipse import Ellipse
+from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
+from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
+from perception_scenes import beam_angles, Circle, RANGE_MAX, RANGE_MIN, render, Wall
+
+PERIOD = 0.1
+
+
+def drive(shapes, duration, params=None, seed=0):
+    """Robot drives at 0.65 m/s along x, weaving; yield (t, shapes, result) per scan."""
+    rng = np.random.default_rng(seed)
+    pipeline = PerceptionPipeline(params)
+    for step in range(int(round(duration / PERIOD))):
+        t = step * PERIOD
+        pose = (-2.0 + 0.65 * t, 0.3 * math.sin(t), 0.3 * math.cos(t))
+        result = pipeline.process(render(shapes, pose, t, rng), beam_angles(), pose, t,
+                                  RANGE_MIN, RANGE_MAX)
+        yield t, result
+
+
+def track_near(result, centre, radius=0.4):
+    near = [tr for tr in result.tracks if math.hypot(tr.x - centre[0], tr.y - centre[1]) < radius]
+    return near[0] if near else None
+
+
+MOVING = [Circle((0.0, 3.0), 0.3, (1.0, 0.0)), Circle((1.0, -2.5), 0.4, (0.0, 0.6)),
+          Circle((-3.0, -2.0), 0.25, (0.5 * math.cos(2.0), 0.5 * math.sin(2.0))),
+          Circle((3.0, 1.0), 0.35, (-0.3, 0.0)), Circle((-3.5, 2.5), 0.3, (0.0, 0.0))]
+
+
+def test_moving_circles_velocity_error_below_a_tenth_within_one_second():
+    # Every circle is in view from the first scan (t = 0): from t = 1 s on each must be tracked
+    # with a velocity error below 0.1 m/s.
+    worst = 0.0
+    for t, result in drive(MOVING, duration=3.0):
+        if t < 1.0 - 1e-9:
+            continue
+        for circle in MOVING:
+            track = track_near(result, circle.centre(t))
+            assert track is not None, f'no track for {circle} at t={t}'
+            error = math.hypot(track.vx - circle.velocity[0], track.vy - circle.velocity[1])
+            worst = max(worst, error)
+    assert worst < 0.1
+
+
+STATIC = [Circle((0.0, 2.0), 0.3), Circle((2.0, -2.0), 0.5), Circle((-1.0, -2.5), 0.2),
+          Wall((1.0, 3.5), (2.5, 4.0)), Wall((-6.0, -4.5), (6.0, -4.5))]
+
+
+def static_speeds(params=None):
+    speeds = []
+    for _, result in drive(STATIC, duration=4.0, params=params):
+        speeds += [math.hypot(tr.vx, tr.vy) for tr in result.tracks]
+    return np.array(speeds)
+
+
+def test_static_obstacles_seen_from_a_moving_robot_stay_still():
+    speeds = static_speeds()
+    assert len(speeds) > 40        # four trackable obstacles over most of 40 scans
+    assert np.median(speeds) < 0.05
+
+
+def test_published_pipeline_makes_static_obstacles_move():
+    # The same scene with ellipse centres only and no significance test (published behaviour):
+    # the drift of partial views shows up as velocity, which is what the defaults remove.
+    published = PerceptionParams(shape=ShapeParams(shape_aware_centres=False),
+                                 tracker=TrackerParams(velocity_significance=0.0))
+    assert np.median(static_speeds(published)) > 0.05
+
+
+def test_long_wall_is_an_untracked_obstacle():
+    _, result = list(drive([Wall((-6.0, -1.5), (6.0, -1.5))], duration=0.3))[-1]
+    assert result.status.skipped_clusters == 1 and not result.tracks
+    assert len(result.cell_centres) > 50
+    assert np.all(result.cell_track_ids == -1) and not np.any(result.cell_velocities)
+
+
+def measurement(a, b, theta, centre=(0.0, 0.0)):
+    return Measurement(Ellipse(centre[0], centre[1], a, b, theta), round=False)
+
+
+def test_theta_wraps_and_axis_swaps_do_not_jump():
+    kalman = EllipseKalmanFilter(Ellipse(0.0, 0.0, 1.0, 0.5, math.pi / 2 - 0.01), KalmanParams())
+    # Same ellipse written across the wraparound, then with swapped axes.
+    for observed in (measurement(1.0, 0.5, -math.pi / 2 + 0.01),
+                     measurement(0.5, 1.0, 0.01)):
+        kalman.predict(PERIOD)
+        kalman.update(observed)
+        estimate = kalman.ellipse(0.05)
+        assert (estimate.a, estimate.b) == pytest.approx((1.0, 0.5), abs=0.02)
+        assert abs(math.remainder(estimate.theta - math.pi / 2, math.pi)) < 0.03
+
+
+def test_tracks_confirm_after_hits_and_die_after_misses():
+    tracker = Tracker(TrackerParams(confirm_hits=3, max_misses=2))
+    obstacle = [measurement(0.3, 0.3, 0.0, centre=(1.0, 1.0))]
+    for hit in range(3):
+        (track,) = tracker.step(obstacle, PERIOD if hit else None)
+        assert track.confirmed(3) == (hit == 2)
+    for _ in range(2):
+        tracker.step([], PERIOD)
+        assert tracker.tracks == [track]
+    tracker.step([], PERIOD)
+    assert tracker.tracks == []
+
+
+def test_far_measurement_starts_a_new_track_beyond_the_gate():
+    tracker = Tracker(TrackerParams(gate_distance=1.0))
+    (first,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(0.0, 0.0))], None)
+    (second,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(1.5, 0.0))], PERIOD)
+    assert second is not first and second.id != first.id
+
+
+def test_labels_stay_in_a_bounded_pool():
+    tracker = Tracker(TrackerParams(max_tracks=3))
+    seen = set()
+    for frame in range(20):
+        # Four obstacles each frame, at fresh places: tracks never match and are replaced.
+        obstacles = [measurement(0.2, 0.2, 0.0, centre=(10.0 * frame, 3.0 * k)) for k in range(4)]
+        assigned = tracker.step(obstacles, PERIOD if frame else None)
+        assert tracker.limit_reached and assigned.count(None) == 1
+        seen |= {track.id for track in tracker.tracks}
+    assert seen == {0, 1, 2}
