@@ -1,0 +1,13 @@
+# GP-CBF baseline (Keyumarsi et al., RA-L 2024) with its published parameters.
+barrier_node:
+  ros__parameters:
+    barrier: gp_cbf
+    gp_length_scale: 0.17
+    gp_noise: 1.0e-2
+    robot_radius: 0.1
+    # Published QP row grad_h . u + gamma h - c >= 0: published here as dh_dt = -c.
+    motion_bound: 0.4
+    sensing_distance: 1.0
+    d_sample: 0.05
+    input_timeout: 0.5
+    publish_field: false

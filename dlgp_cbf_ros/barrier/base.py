@@ -1,0 +1,174 @@
+"""Shared pieces of the GP barriers: result types, input validation, guarded Cholesky.
+
+Pure numpy/scipy (no rclpy). Both :class:`~dlgp_cbf_ros.barrier.DLGPCBF` and
+:class:`~dlgp_cbf_ros.barrier.GPCBF` return the same :class:`BarrierValue` so that a controller
+can swap one barrier for the other.
+"""
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+from scipy.spatial.distance import cdist
+
+
+class BarrierStatus(str, enum.Enum):
+    """How trustworthy one evaluation is.
+
+    ``OK``
+        h, grad and dh/dt are finite and exact for the fitted data.
+    ``NO_CONSTRAINT``
+        No obstacle data (N = 0): h = +inf, grad = 0, dh/dt = 0. A QP must drop the row.
+    ``UNDEFINED``
+        Only with ``DLGPCBF(weights='paper')``: mu <= 0 at the query, so log mu and h do not
+        exist; h, grad and dh/dt are NaN there. The default weights never produce it.
+    """
+
+    OK = 'ok'
+    NO_CONSTRAINT = 'no_constraint'
+    UNDEFINED = 'undefined'
+
+
+@dataclass(frozen=True)
+class BarrierValue:
+    """Barrier value and derivatives at one query point (or at M points, as arrays).
+
+    Attributes
+    ----------
+    h : float or ndarray, shape (M,)
+        Barrier value [-]; the safe set is h >= 0.
+    grad : ndarray, shape (2,) or (M, 2)
+        dh/dp at the query [1/m].
+    dh_dt : float or ndarray, shape (M,)
+        Partial time derivative of h from the obstacles' motion [1/s]. For GP-CBF this is the
+        constant ``-motion_bound`` its authors use in place of the obstacle motion.
+    status : BarrierStatus
+        ``UNDEFINED`` if any of the M points is undefined (those entries are NaN).
+    """
+
+    h: object
+    grad: np.ndarray
+    dh_dt: object
+    status: BarrierStatus
+
+    @property
+    def constrained(self):
+        """False when there is no obstacle data and therefore no constraint."""
+        return self.status is not BarrierStatus.NO_CONSTRAINT
+
+
+@dataclass(frozen=True)
+class FitStatus:
+    """What one ``fit`` did.
+
+    Attributes
+    ----------
+    n_points : int
+        Number of points given to ``fit``.
+    n_used : int
+        Number of points carrying a weight in the barrier (``n_points`` minus the points
+        pruned by ``DLGPCBF(weights='positive')``, which is by design, not a degradation).
+    nugget : float
+        Diagonal term actually added to K (the requested nugget, or more if the factorisation
+        needed it) [-].
+    degraded : bool
+        True if the factorisation needed a larger nugget than requested.
+    message : str
+        Human-readable summary, suitable for a diagnostics message.
+    """
+
+    n_points: int
+    n_used: int
+    nugget: float
+    degraded: bool
+    message: str
+
+
+def validate_points(points, name='points'):
+    """Return ``points`` as a float64 (N, 2) array.
+
+    Raises
+    ------
+    ValueError
+        If the shape is not (N, 2) or an entry is NaN or infinite.
+    """
+    array = np.asarray(points, dtype=float)
+    if array.size == 0:
+        return np.zeros((0, 2))
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise ValueError(f'{name} must have shape (N, 2), got {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} contains NaN or infinite values')
+    return array
+
+
+def validate_position(position):
+    """Return ``position`` as a finite float64 array of shape (2,).
+
+    Raises
+    ------
+    ValueError
+        If the shape is not (2,) or an entry is NaN or infinite.
+    """
+    array = np.asarray(position, dtype=float)
+    if array.shape != (2,):
+        raise ValueError(f'position must have shape (2,), got {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'position contains NaN or infinite values: {array}')
+    return array
+
+
+def squared_distances(queries, points):
+    """Return the (M, N) matrix of squared Euclidean distances [m^2] (no cancellation)."""
+    return cdist(queries, points, 'sqeuclidean')
+
+
+def guarded_cholesky(kernel_matrix, nugget, max_nugget=1.0):
+    """Cholesky factor of ``kernel_matrix + nugget * I`` that cannot fail on PSD input.
+
+    SE kernel matrices of grid cells are singular to machine precision, so a small requested
+    nugget may leave the matrix numerically indefinite. The nugget is then raised tenfold until
+    the factorisation succeeds (it always does once the nugget exceeds the rounding error).
+
+    Parameters
+    ----------
+    kernel_matrix : ndarray, shape (N, N)
+        Symmetric positive semi-definite kernel matrix; not modified.
+    nugget : float
+        Requested diagonal term (>= 0) [-].
+    max_nugget : float
+        Largest diagonal term tried before giving up [-].
+
+    Returns
+    -------
+    factor : ndarray, shape (N, N)
+        Lower Cholesky factor (the upper triangle holds garbage; use with :func:`cholesky_solve`).
+    used_nugget : float
+        The diagonal term that made the factorisation succeed.
+
+    Raises
+    ------
+    ValueError
+        If even ``max_nugget`` does not make the matrix positive definite (it is not PSD).
+    """
+    size = kernel_matrix.shape[0]
+    trial = float(nugget)
+    floor = max(size, 1) * np.finfo(float).eps
+    while True:
+        regularised = kernel_matrix.copy()
+        regularised.flat[::size + 1] += trial
+        factor, info = lapack.dpotrf(regularised, lower=1, clean=0, overwrite_a=1)
+        if info == 0:
+            return factor, trial
+        if trial >= max_nugget:
+            raise ValueError(f'kernel matrix is not positive semi-definite (nugget {trial})')
+        trial = min(max(trial * 10.0, floor), max_nugget)
+
+
+def cholesky_solve(factor, rhs):
+    """Solve ``(L L^T) x = rhs`` for a lower factor from :func:`guarded_cholesky`."""
+    solution, info = lapack.dpotrs(factor, rhs, lower=1)
+    if info != 0:
+        raise ValueError(f'dpotrs failed with info={info}')
+    return solution

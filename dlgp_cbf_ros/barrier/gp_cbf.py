@@ -1,0 +1,157 @@
+"""GP-CBF baseline (Keyumarsi, Atman, Gusrialdi, RA-L 2024) as its authors published it.
+
+h(p) = m + k~(p)^T (K + noise I)^-1 (Y - m) - robot_radius, with prior mean m = 1 ("safe"),
+labels Y = -1 on the unsafe samples (LiDAR returns closer than the sensing distance) and the
+kernel sigma_f^2 exp(-|p - q|^2 / (2 l^2)).
+
+Difference from the published code: the noise term is added to K's diagonal only. The published
+code also adds it to the cross covariance k~, which biases h near the data and breaks the
+interpolation property; that is a bug, not part of the method.
+
+The sample selection (returns within the sensing distance, greedy ``d_sample`` filtering) is an
+explicit step in :mod:`dlgp_cbf_ros.barrier.sampling`; :meth:`GPCBF.fit` uses exactly the points
+it is given. Obstacle motion is not modelled: the published QP row
+grad h . u + gamma h - c >= 0 uses a constant c = ``motion_bound``, which this class exposes as
+dh/dt = -motion_bound so that controllers can use the row grad h . u + dh/dt + gamma h >= 0 for
+both barriers.
+"""
+
+import numpy as np
+
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, cholesky_solve,
+                                       guarded_cholesky, squared_distances, validate_points,
+                                       validate_position)
+
+
+class GPCBF:
+    """GP-CBF with the published parameters.
+
+    Parameters
+    ----------
+    length_scale : float
+        SE kernel length scale l [m] (published: 0.17).
+    signal_std : float
+        Kernel amplitude sigma_f [-] (published: 1).
+    noise : float
+        Observation noise variance added to K's diagonal [-] (published: 1e-2).
+    prior_mean : float
+        Constant prior mean m, the "safe" value far from data [-] (published: 1).
+    unsafe_label : float
+        Label of every training point [-] (published: -1).
+    robot_radius : float
+        Subtracted from the GP mean [m] (published: 0.1).
+    motion_bound : float
+        Constant c standing in for obstacle motion [1/s] (published: 0.4); evaluations report
+        dh/dt = -motion_bound.
+
+    Raises
+    ------
+    ValueError
+        If a parameter is out of range.
+    """
+
+    def __init__(self, length_scale=0.17, signal_std=1.0, noise=1e-2, prior_mean=1.0,
+                 unsafe_label=-1.0, robot_radius=0.1, motion_bound=0.4):
+        for name, value in (('length_scale', length_scale), ('signal_std', signal_std)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be positive and finite, got {value}')
+        for name, value in (('noise', noise), ('robot_radius', robot_radius),
+                            ('motion_bound', motion_bound)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be >= 0 and finite, got {value}')
+        for name, value in (('prior_mean', prior_mean), ('unsafe_label', unsafe_label)):
+            if not np.isfinite(value):
+                raise ValueError(f'{name} must be finite, got {value}')
+        self.length_scale = float(length_scale)
+        self.signal_variance = float(signal_std) ** 2
+        self.noise = float(noise)
+        self.prior_mean = float(prior_mean)
+        self.unsafe_label = float(unsafe_label)
+        self.robot_radius = float(robot_radius)
+        self.motion_bound = float(motion_bound)
+        self._points = np.zeros((0, 2))
+        self._beta = np.zeros(0)
+        self._fit_status = FitStatus(0, 0, self.noise, False, 'not fitted')
+
+    @property
+    def fit_status(self):
+        """The :class:`FitStatus` of the last fit."""
+        return self._fit_status
+
+    def _kernel(self, queries, points):
+        return self.signal_variance * np.exp(
+            squared_distances(queries, points) / (-2.0 * self.length_scale ** 2))
+
+    def fit(self, points, velocities=None):
+        """Fit to the unsafe samples (one factorisation); ``velocities`` are ignored.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 2)
+            Unsafe samples [m], already selected (see :func:`sampling.gp_cbf_samples`).
+        velocities : array_like, shape (N, 2), optional
+            Accepted for interface compatibility with :class:`DLGPCBF`; validated, not used.
+
+        Returns
+        -------
+        FitStatus
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or NaN / infinite values.
+        """
+        points = validate_points(points)
+        if velocities is not None:
+            velocities = validate_points(velocities, 'velocities')
+            if velocities.shape != points.shape:
+                raise ValueError(f'velocities shape {velocities.shape} differs from points '
+                                 f'shape {points.shape}')
+        self._points = points
+        count = len(points)
+        if count == 0:
+            self._beta = np.zeros(0)
+            self._fit_status = FitStatus(0, 0, self.noise, False, 'no obstacle points')
+            return self._fit_status
+        factor, used_noise = guarded_cholesky(self._kernel(points, points), self.noise)
+        centred_labels = np.full(count, self.unsafe_label - self.prior_mean)
+        self._beta = cholesky_solve(factor, centred_labels)
+        raised = used_noise > self.noise
+        message = (f'noise raised to {used_noise:.1e} for the factorisation' if raised
+                   else f'fitted {count} points')
+        self._fit_status = FitStatus(count, count, used_noise, raised, message)
+        return self._fit_status
+
+    def evaluate(self, position):
+        """Evaluate h, grad h and the constant dh/dt bound at one position.
+
+        Parameters
+        ----------
+        position : array_like, shape (2,)
+            Query point [m].
+
+        Returns
+        -------
+        BarrierValue
+            ``h`` [-], ``grad`` (2,) [1/m], ``dh_dt`` = -motion_bound [1/s]. With no data:
+            h = +inf, grad = 0, dh_dt = 0, status ``NO_CONSTRAINT``.
+        """
+        position = validate_position(position)
+        many = self._evaluate_rows(position[None, :])
+        return BarrierValue(float(many.h[0]), many.grad[0], float(many.dh_dt[0]), many.status)
+
+    def evaluate_many(self, positions):
+        """Evaluate at M positions; arrays ``h`` (M,), ``grad`` (M, 2), ``dh_dt`` (M,)."""
+        return self._evaluate_rows(validate_points(positions, 'positions'))
+
+    def _evaluate_rows(self, positions):
+        count = len(positions)
+        if len(self._points) == 0:
+            return BarrierValue(np.full(count, np.inf), np.zeros((count, 2)), np.zeros(count),
+                                BarrierStatus.NO_CONSTRAINT)
+        weighted = self._kernel(positions, self._points) * self._beta
+        weighted_sum = weighted.sum(axis=1)
+        h = self.prior_mean + weighted_sum - self.robot_radius
+        grad = (weighted @ self._points - weighted_sum[:, None] * positions) / (
+            self.length_scale ** 2)
+        return BarrierValue(h, grad, np.full(count, -self.motion_bound), BarrierStatus.OK)

@@ -1,0 +1,157 @@
+"""Training-set selection for the GP barriers: an explicit step before ``fit``.
+
+DLGP-CBF downsampling (the paper fits on about 30 points):
+
+* :func:`voxel_downsample` - one point per square voxel of the world frame (centroid of the
+  voxel's points, mean of their velocities). Keeps the shape of every obstacle, bounds the point
+  density and with it the conditioning of K.
+* :func:`nearest_to` - the ``max_points`` points nearest to the robot. Bounds N (and the cost).
+* :func:`downsample` - the strategy the barrier node applies (voxel, then nearest, by default).
+
+GP-CBF selection as published: :func:`gp_cbf_samples` (returns within the sensing distance,
+then greedy ``d_sample`` filtering in the given order).
+
+Every function takes and returns ``points`` (N, 2) [m] and ``velocities`` (N, 2) [m/s] in the
+world frame, row-aligned.
+"""
+
+import numpy as np
+
+from dlgp_cbf_ros.barrier.base import validate_points, validate_position
+
+STRATEGIES = ('voxel_nearest', 'voxel', 'nearest', 'none')
+
+
+def _validated_pair(points, velocities):
+    points = validate_points(points)
+    velocities = (np.zeros_like(points) if velocities is None
+                  else validate_points(velocities, 'velocities'))
+    if velocities.shape != points.shape:
+        raise ValueError(f'velocities shape {velocities.shape} differs from points shape '
+                         f'{points.shape}')
+    return points, velocities
+
+
+def voxel_downsample(points, velocities, voxel_size):
+    """Replace the points of each voxel by their centroid and mean velocity.
+
+    Voxels are anchored at the world origin, so a static obstacle keeps the same training points
+    while the robot moves.
+
+    Parameters
+    ----------
+    points, velocities : array_like, shape (N, 2)
+        Points [m] and velocities [m/s].
+    voxel_size : float
+        Edge of a square voxel [m], > 0.
+
+    Returns
+    -------
+    points, velocities : ndarray, shape (K, 2)
+        One row per occupied voxel, in order of first appearance.
+    """
+    points, velocities = _validated_pair(points, velocities)
+    if not voxel_size > 0:
+        raise ValueError(f'voxel_size must be positive, got {voxel_size}')
+    if len(points) == 0:
+        return points, velocities
+    keys = np.floor(points / voxel_size).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    counts = np.bincount(inverse).astype(float)[:, None]
+    summed_points = np.zeros((len(first), 2))
+    summed_velocities = np.zeros((len(first), 2))
+    np.add.at(summed_points, inverse, points)
+    np.add.at(summed_velocities, inverse, velocities)
+    order = np.argsort(first)
+    return (summed_points / counts)[order], (summed_velocities / counts)[order]
+
+
+def nearest_to(points, velocities, position, max_points):
+    """Keep the ``max_points`` points nearest to ``position`` (ties: lower index first).
+
+    Parameters
+    ----------
+    points, velocities : array_like, shape (N, 2)
+        Points [m] and velocities [m/s].
+    position : array_like, shape (2,)
+        Robot (or leading point) position [m].
+    max_points : int
+        Number of points kept, >= 1.
+
+    Returns
+    -------
+    points, velocities : ndarray, shape (min(N, max_points), 2)
+        Sorted by distance to ``position``.
+    """
+    points, velocities = _validated_pair(points, velocities)
+    position = validate_position(position)
+    if max_points < 1:
+        raise ValueError(f'max_points must be >= 1, got {max_points}')
+    distances = np.linalg.norm(points - position, axis=1)
+    order = np.argsort(distances, kind='stable')[:int(max_points)]
+    return points[order], velocities[order]
+
+
+def downsample(points, velocities, position, strategy='voxel_nearest', voxel_size=0.2,
+               max_points=30):
+    """Apply one of :data:`STRATEGIES` (what the barrier node does before ``fit``).
+
+    Parameters
+    ----------
+    points, velocities : array_like, shape (N, 2)
+        Occupied cell centres [m] and their velocities [m/s].
+    position : array_like, shape (2,)
+        Robot position used by the nearest-point strategies [m].
+    strategy : str
+        ``'voxel_nearest'`` (default: voxel, then the ``max_points`` nearest), ``'voxel'``,
+        ``'nearest'`` or ``'none'``.
+    voxel_size : float
+        Voxel edge [m].
+    max_points : int
+        Cap on the number of points for the nearest strategies.
+
+    Returns
+    -------
+    points, velocities : ndarray, shape (K, 2)
+    """
+    if strategy not in STRATEGIES:
+        raise ValueError(f'strategy must be one of {STRATEGIES}, got {strategy!r}')
+    if strategy in ('voxel', 'voxel_nearest'):
+        points, velocities = voxel_downsample(points, velocities, voxel_size)
+    if strategy in ('nearest', 'voxel_nearest'):
+        points, velocities = nearest_to(points, velocities, position, max_points)
+    return _validated_pair(points, velocities)
+
+
+def gp_cbf_samples(points, position, sensing_distance=1.0, d_sample=0.05):
+    """GP-CBF's published sample selection.
+
+    Every return closer than ``sensing_distance`` to the robot is a candidate; candidates are
+    kept greedily, in the given order, if farther than ``d_sample`` from every point kept so
+    far.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Obstacle returns (or cell centres) in the world frame [m].
+    position : array_like, shape (2,)
+        Robot position [m].
+    sensing_distance : float
+        Selection radius around the robot [m] (published: 1).
+    d_sample : float
+        Minimum spacing of kept samples [m] (published: 0.05).
+
+    Returns
+    -------
+    ndarray, shape (K, 2)
+        The selected unsafe samples.
+    """
+    points = validate_points(points)
+    position = validate_position(position)
+    close = points[np.linalg.norm(points - position, axis=1) < sensing_distance]
+    kept = []
+    for point in close:
+        if not kept or np.min(np.linalg.norm(np.asarray(kept) - point, axis=1)) > d_sample:
+            kept.append(point)
+    return np.asarray(kept, dtype=float).reshape(-1, 2)

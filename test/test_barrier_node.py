@@ -1,0 +1,196 @@
+"""Barrier node in-process: published constraint equals the core's evaluation; sync; staleness."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+
+from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
+from dlgp_cbf_ros.barrier.sampling import downsample, gp_cbf_samples
+from dlgp_cbf_ros.resources import config_path
+from dlgp_cbf_ros.nodes.barrier_node import BarrierNode, PARAMETERS
+from dlgp_cbf_ros.nodes.common import (MAP_QOS, RELIABLE_QOS, make_cloud, read_cloud, sec_to_stamp,
+                                       stamp_key)
+
+CELLS = np.array([[1.0, 0.5], [1.05, 0.5], [1.1, 0.55], [-0.5, 1.5]])
+VELOCITIES = np.array([[0.1, 0.0], [0.1, 0.0], [0.0, -0.2], [0.0, 0.0]])
+POSE = (0.2, -0.1, 0.3)
+LEADING = 0.1
+
+
+def cells_msg(seconds, points=CELLS, velocities=VELOCITIES):
+    header = Header(stamp=sec_to_stamp(seconds), frame_id='odom')
+    return make_cloud(header, {
+        'x': points[:, 0].astype(np.float32), 'y': points[:, 1].astype(np.float32),
+        'vx': velocities[:, 0].astype(np.float32), 'vy': velocities[:, 1].astype(np.float32),
+        'track_id': np.full(len(points), -1, dtype=np.int32)})
+
+
+def odom_msg(seconds, pose=POSE):
+    msg = Odometry()
+    msg.header = Header(stamp=sec_to_stamp(seconds), frame_id='odom')
+    msg.child_frame_id = 'base_footprint'
+    msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
+    msg.pose.pose.orientation.z = math.sin(pose[2] / 2)
+    msg.pose.pose.orientation.w = math.cos(pose[2] / 2)
+    return msg
+
+
+@pytest.fixture
+def harness(ros_context, executor, make_node):
+    def build(**parameters):
+        overrides = [Parameter('leading_point_distance', value=LEADING)] + [
+            Parameter(name, value=value) for name, value in parameters.items()]
+        node = BarrierNode(context=ros_context, parameter_overrides=overrides)
+        executor.add_node(node)
+        peer = make_node('barrier_test_peer')
+        received = []
+        peer.create_subscription(PointCloud2, 'barrier/constraint', received.append,
+                                 RELIABLE_QOS)
+        cells_pub = peer.create_publisher(PointCloud2, 'obstacle_cells', RELIABLE_QOS)
+        odom_pub = peer.create_publisher(Odometry, 'odom', 10)
+        return node, peer, received, cells_pub, odom_pub
+    return build
+
+
+def wait_for_match(spin, executor, node, publisher):
+    assert spin(executor, lambda: publisher.get_subscription_count() > 0)
+
+
+def expected_value(barrier, pose=POSE, points=CELLS, velocities=VELOCITIES):
+    robot = np.array(pose[:2])
+    leading = robot + LEADING * np.array([math.cos(pose[2]), math.sin(pose[2])])
+    points = points.astype(np.float32).astype(float)
+    velocities = velocities.astype(np.float32).astype(float)
+    if isinstance(barrier, GPCBF):
+        barrier.fit(gp_cbf_samples(points, robot))
+    else:
+        barrier.fit(*downsample(points, velocities, robot))
+    return leading, barrier.evaluate(leading)
+
+
+def assert_constraint(msg, leading, value):
+    columns = read_cloud(msg, required=('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'))
+    assert msg.width == 1 and msg.header.frame_id == 'odom'
+    np.testing.assert_allclose([columns['x'][0], columns['y'][0]], leading, rtol=0, atol=1e-12)
+    assert columns['h'][0] == pytest.approx(value.h, rel=1e-12)
+    np.testing.assert_allclose([columns['grad_x'][0], columns['grad_y'][0]], value.grad,
+                               rtol=1e-12)
+    assert columns['dh_dt'][0] == pytest.approx(value.dh_dt, rel=1e-12)
+
+
+def test_published_constraint_equals_core_evaluation(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    cells_pub.publish(cells_msg(2.0))
+    odom_pub.publish(odom_msg(2.0))
+    assert spin(executor, lambda: len(received) == 1)
+    leading, value = expected_value(DLGPCBF(nugget=1e-4))
+    assert stamp_key(received[0].header.stamp) == stamp_key(sec_to_stamp(2.0))
+    assert value.dh_dt != 0.0
+    assert_constraint(received[0], leading, value)
+
+
+def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
+    pose = (0.6, 0.1, 0.0)
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='gp_cbf')
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.0, pose))
+    assert spin(executor, lambda: len(received) == 1)
+    leading, value = expected_value(GPCBF(), pose)
+    assert value.dh_dt == -0.4
+    assert_constraint(received[0], leading, value)
+
+
+def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    odom_pub.publish(odom_msg(1.0))
+    cells_pub.publish(cells_msg(1.1))
+    assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
+    moved = (0.4, 0.0, 0.0)
+    odom_pub.publish(odom_msg(1.1, moved))
+    assert spin(executor, lambda: len(received) == 1)
+    assert stamp_key(received[0].header.stamp) == stamp_key(sec_to_stamp(1.1))
+    assert_constraint(received[0], *expected_value(DLGPCBF(nugget=1e-4), moved))
+
+
+def test_no_obstacle_cells_publish_an_empty_constraint(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    cells_pub.publish(cells_msg(3.0, np.zeros((0, 2)), np.zeros((0, 2))))
+    odom_pub.publish(odom_msg(3.0))
+    assert spin(executor, lambda: len(received) == 1)
+    assert received[0].width == 0
+    assert {field.name for field in received[0].fields} >= {'h', 'grad_x', 'dh_dt'}
+
+
+def test_latest_mode_publishes_nothing_for_stale_or_missing_cells(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='latest', input_timeout=0.5)
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    odom_pub.publish(odom_msg(0.5))
+    assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.2))
+    assert spin(executor, lambda: len(received) == 1)
+    odom_pub.publish(odom_msg(2.0))
+    assert not spin(executor, lambda: len(received) > 1, timeout=0.3)
+
+
+def test_malformed_cells_are_dropped_and_the_node_keeps_working(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='latest')
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    bad = make_cloud(Header(stamp=sec_to_stamp(1.0), frame_id='odom'),
+                     {'x': np.array([np.nan], dtype=np.float32),
+                      'y': np.array([0.0], dtype=np.float32)})
+    cells_pub.publish(bad)
+    odom_pub.publish(odom_msg(1.0))
+    assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.0))
+    assert spin(executor, lambda: len(received) == 1)
+
+
+def test_field_is_published_as_an_occupancy_grid(harness, executor, spin):
+    node, peer, _, cells_pub, odom_pub = harness(sync_mode='exact', publish_field=True,
+                                                 field_size=4.0, field_resolution=0.5)
+    fields = []
+    peer.create_subscription(OccupancyGrid, 'barrier/field', fields.append, MAP_QOS)
+    wait_for_match(spin, executor, node, cells_pub)
+    wait_for_match(spin, executor, node, odom_pub)
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.0))
+    assert spin(executor, lambda: len(fields) == 1)
+    grid = fields[0]
+    assert grid.info.width == grid.info.height == 8
+    values = np.array(grid.data).reshape(8, 8)
+    # Row-major from the bottom-left corner: the cell holding (0.95, 0.65) is next to the
+    # obstacle cell at (1.0, 0.5), inside the unsafe set; the corner cell is far from it.
+    column, row = int((0.95 - (0.2 - 2.0)) / 0.5), int((0.65 - (-0.1 - 2.0)) / 0.5)
+    assert values[row, column] == 100 and values[0, 0] < 100
+
+
+@pytest.mark.parametrize('name, barrier_type', [('barrier_dlgp_cbf', DLGPCBF),
+                                                ('barrier_gp_cbf', GPCBF)])
+def test_yaml_configs_declare_known_parameters_and_select_the_barrier(ros_context, name,
+                                                                      barrier_type):
+    values = yaml.safe_load(config_path(name).read_text())['barrier_node']['ros__parameters']
+    node = BarrierNode(context=ros_context, parameter_overrides=[
+        Parameter(key, value=value) for key, value in values.items()])
+    try:
+        assert isinstance(node.barrier, barrier_type)
+        assert set(values) <= {spec.name for spec in PARAMETERS}
+    finally:
+        node.destroy_node()
