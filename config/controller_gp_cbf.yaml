@@ -1,0 +1,20 @@
+# The same CBF-QP with the GP-CBF barrier (Keyumarsi et al.): only the barrier and the gain
+# differ. gamma = 1 as published; its constant c = 0.4 arrives from the barrier node as
+# dh_dt = -0.4. The published speed box (0.2 m/s) and L = 0.06 m are replaced by the common robot
+# limits and L so that the comparison is the barrier alone (same robot, same nominal controller).
+controller_node:
+  ros__parameters:
+    method: gp_cbf
+    mode: goal
+    alpha_gain: 1.0
+    slack_weight: 100.0
+    max_linear_speed: 0.22
+    min_linear_speed: -0.1
+    max_angular_speed: 2.84
+    nominal_speed: 0.2
+    goal_tolerance: 0.1
+    slowdown_distance: 0.5
+    control_period: 0.05
+    odom_timeout: 0.5
+    constraint_timeout: 0.5
+    cmd_in_timeout: 0.5

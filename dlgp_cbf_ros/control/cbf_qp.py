@@ -1,0 +1,331 @@
+"""CBF-QP safety filter on the virtual leading point, solved with OSQP (paper, eq. (qp)).
+
+Decision variable z = (u_x, u_y, s): the leading point velocity u [m/s] and a slack s >= 0 on the
+barrier row, in the row's normalised units (the row divided by |grad h|, so s is a speed [m/s]).
+
+    minimise   |u - u_nom|^2 + slack_weight * (s + s^2)
+    subject to n . u + s >= (-dh/dt - alpha_gain * h) / |grad h|   (barrier, n = grad h / |grad h|)
+               min_linear_speed <= cos th u_x + sin th u_y <= max_linear_speed        (v)
+               -L max_angular_speed <= -sin th u_x + cos th u_y <= L max_angular_speed (L w)
+               s >= 0
+
+The speed rows are the unicycle limits written on u through v = c u_x + s u_y and
+w = (-s u_x + c u_y) / L, so every solution is a command the robot can execute. Because
+``min_linear_speed <= 0 <= max_linear_speed``, u = 0 satisfies them and the problem with the
+slack is always feasible. The slack penalty has a linear part (an exact penalty): s stays exactly
+zero whenever the hard problem is feasible and the row's multiplier is below ``slack_weight``
+(the multiplier of the normalised row is about 2 |u - u_nom|, a few m/s, far below the default
+100); when the barrier and the limits conflict, s is close to the smallest violation the limits
+allow (the penalty dominates the deviation cost). The reported ``slack`` is measured on the
+command actually returned: the violation of grad h . u + dh/dt + alpha h >= 0 [1/s].
+When u_nom already satisfies every row it is the solution and is returned unchanged, without
+calling the solver. If OSQP does not converge (after one cold retry), the command is a stop
+(u = 0), status ``fallback``.
+
+OSQP is set up once with a dense 4 x 3 constraint pattern whose entries are all stored, including
+the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by position in the stored
+pattern, so a dropped explicit zero would shift every later value. Each step updates q, A, l, u
+and warm-starts from the previous solution.
+"""
+
+import math
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+from .leading_point import from_unicycle, to_unicycle, validate_distance, validate_pose
+
+SOLVED = 'solved'
+RELAXED = 'relaxed'
+FALLBACK = 'fallback'
+
+# Below this |grad h| [1/m] the row cannot be normalised: u has no influence on it, and the
+# slack then measures the violation directly.
+GRADIENT_FLOOR = 1e-9
+# Normalised barrier residual [m/s] below which a solution counts as satisfying the row.
+SLACK_TOLERANCE = 1e-6
+_NUM_ROWS = 4
+# Fixed ADMM step size: OSQP's adaptive step stalls on this problem's near-degenerate
+# vertices (a barrier line through a corner of the speed rectangle), a fixed 1.0 does not.
+_RHO = 1.0
+_NUM_VARIABLES = 3
+
+
+class BarrierConstraint(NamedTuple):
+    """Barrier value and derivatives at the leading point (a plain ``(h, grad, dh_dt)`` works).
+
+    Attributes
+    ----------
+    h : float
+        Barrier value [-].
+    grad : numpy.ndarray, shape (2,)
+        dh/dp at the leading point [1/m].
+    dh_dt : float
+        Partial time derivative of h [1/s].
+    """
+
+    h: float
+    grad: np.ndarray
+    dh_dt: float
+
+
+@dataclass(frozen=True)
+class RobotLimits:
+    """Speed limits of the unicycle.
+
+    Attributes
+    ----------
+    max_linear_speed : float
+        Upper bound of v [m/s], > 0.
+    min_linear_speed : float
+        Lower bound of v [m/s], <= 0 so that stopping is always admissible.
+    max_angular_speed : float
+        Bound of |w| [rad/s], > 0.
+    """
+
+    max_linear_speed: float
+    min_linear_speed: float
+    max_angular_speed: float
+
+    def __post_init__(self):
+        """Check signs and finiteness."""
+        values = (self.max_linear_speed, self.min_linear_speed, self.max_angular_speed)
+        if not all(math.isfinite(value) for value in values):
+            raise ValueError(f'robot limits must be finite, got {values}')
+        if self.max_linear_speed <= 0.0 or self.max_angular_speed <= 0.0:
+            raise ValueError('max_linear_speed and max_angular_speed must be positive')
+        if self.min_linear_speed > 0.0:
+            raise ValueError(f'min_linear_speed must be <= 0 so that braking is admissible, '
+                             f'got {self.min_linear_speed}')
+
+    def contains(self, v, w):
+        """Return whether the command ``(v, w)`` is within the limits."""
+        return (self.min_linear_speed <= v <= self.max_linear_speed
+                and abs(w) <= self.max_angular_speed)
+
+
+@dataclass(frozen=True)
+class CertifyStatus:
+    """What one :meth:`CBFQP.certify` call did.
+
+    Attributes
+    ----------
+    status : str
+        ``solved`` (barrier and limits satisfied), ``relaxed`` (the limits forced a barrier
+        violation of ``slack``) or ``fallback`` (the solver failed; the command is a stop).
+    v, w : float
+        Unicycle command realising ``u_safe`` [m/s, rad/s]; always within the limits.
+    slack : float
+        max(0, -(grad h . u + dh/dt + alpha h)) for the returned u [1/s]; 0 without constraint.
+    deviation : float
+        |u_safe - u_nom| [m/s].
+    h, dh_dt : float
+        The constraint's values (NaN when there is no constraint).
+    iterations : int
+        OSQP iterations (0 when the nominal input was already admissible).
+    solve_time : float
+        OSQP solve time [s] (0 when not called).
+    reason : str
+        Why the command differs from the nominal one, or why it degraded ('' when unchanged).
+    """
+
+    status: str
+    v: float
+    w: float
+    slack: float
+    deviation: float
+    h: float
+    dh_dt: float
+    iterations: int
+    solve_time: float
+    reason: str
+
+
+def _succeeded(result):
+    """Whether an OSQP result is a converged, finite solution."""
+    return (result.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+            and bool(np.all(np.isfinite(result.x))))
+
+
+def validate_constraint(constraint):
+    """Return ``constraint`` as a :class:`BarrierConstraint` of finite floats, or None.
+
+    Raises
+    ------
+    ValueError
+        If it is not ``None`` or ``(h, grad (2,), dh_dt)`` with finite values.
+    """
+    if constraint is None:
+        return None
+    h, grad, dh_dt = constraint
+    grad = np.asarray(grad, dtype=float)
+    if grad.shape != (2,):
+        raise ValueError(f'constraint gradient must have shape (2,), got {grad.shape}')
+    h, dh_dt = float(h), float(dh_dt)
+    if not (math.isfinite(h) and math.isfinite(dh_dt) and np.all(np.isfinite(grad))):
+        raise ValueError(f'constraint must be finite, got h={h}, grad={grad.tolist()}, '
+                         f'dh_dt={dh_dt}')
+    return BarrierConstraint(h, grad, dh_dt)
+
+
+class CBFQP:
+    """Minimum-deviation safety filter for the leading point velocity.
+
+    Parameters
+    ----------
+    limits : RobotLimits
+        Speed limits every returned command satisfies.
+    leading_point_distance : float
+        L [m], the same as the barrier's evaluation point.
+    alpha_gain : float
+        Gain of the extended class-K function alpha(h) = alpha_gain * h [1/s], > 0
+        (0.2 for DLGP-CBF, 1 for GP-CBF as published).
+    slack_weight : float
+        Linear penalty on the normalised slack [m/s per m/s], > 0.
+    """
+
+    def __init__(self, limits, leading_point_distance, alpha_gain, slack_weight=100.0):
+        if not (math.isfinite(alpha_gain) and alpha_gain > 0.0):
+            raise ValueError(f'alpha_gain must be positive and finite, got {alpha_gain}')
+        if not (math.isfinite(slack_weight) and slack_weight > 0.0):
+            raise ValueError(f'slack_weight must be positive and finite, got {slack_weight}')
+        self.limits = limits
+        self.distance = validate_distance(leading_point_distance)
+        self.alpha_gain = float(alpha_gain)
+        self.slack_weight = float(slack_weight)
+        self._solver = self._setup_solver()
+
+    def _setup_solver(self):
+        # The cost is 1/2 z^T P z + q^T z. The slack also gets a quadratic term of the same
+        # weight: it does not change the exact-penalty property (the slope at s = 0 is still
+        # slack_weight) but gives ADMM the curvature it needs to converge on this LP-like row.
+        cost = sparse.triu(sparse.diags([2.0, 2.0, 2.0 * self.slack_weight]), format='csc')
+        # Every entry of the pattern is stored with a placeholder value: the real values,
+        # zeros included, arrive through update(Ax=...), which relies on this exact pattern.
+        pattern = sparse.csc_matrix(np.ones((_NUM_ROWS, _NUM_VARIABLES)))
+        solver = osqp.OSQP()
+        solver.setup(P=cost, q=np.zeros(_NUM_VARIABLES), A=pattern,
+                     l=np.full(_NUM_ROWS, -np.inf), u=np.full(_NUM_ROWS, np.inf),
+                     verbose=False, rho=_RHO, adaptive_rho=False, warm_starting=True,
+                     polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
+        return solver
+
+    def certify(self, state, u_nom, constraint):
+        """Return the admissible leading point velocity closest to ``u_nom``.
+
+        Parameters
+        ----------
+        state : array_like, shape (3,)
+            Robot pose ``(x, y, theta)`` [m, m, rad]; only theta enters the limits.
+        u_nom : array_like, shape (2,)
+            Nominal leading point velocity in the odom frame [m/s].
+        constraint : BarrierConstraint or tuple (h, grad, dh_dt) or None
+            Barrier at the leading point; None means no obstacle data, no barrier row.
+
+        Returns
+        -------
+        u_safe : numpy.ndarray, shape (2,)
+            Certified leading point velocity [m/s].
+        status : CertifyStatus
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong shape or is not finite.
+        """
+        theta = validate_pose(state)[2]
+        u_nom = np.asarray(u_nom, dtype=float)
+        if u_nom.shape != (2,) or not np.all(np.isfinite(u_nom)):
+            raise ValueError(f'u_nom must be a finite array of shape (2,), got {u_nom!r}')
+        constraint = validate_constraint(constraint)
+        normal, bound = self._barrier_row(constraint)
+        cos_theta, sin_theta = math.cos(theta), math.sin(theta)
+        limits = self.limits
+        lateral_limit = self.distance * limits.max_angular_speed
+
+        if self._admissible(u_nom, normal, bound, cos_theta, sin_theta, lateral_limit):
+            v, w = to_unicycle(u_nom, theta, self.distance)
+            return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraint, SOLVED, 0, 0.0,
+                                              '')
+
+        # CSC order: column u_x, column u_y, column s; rows barrier, v, L w, slack.
+        self._solver.update(
+            q=np.array([-2.0 * u_nom[0], -2.0 * u_nom[1], self.slack_weight]),
+            Ax=np.array([normal[0], cos_theta, -sin_theta, 0.0,
+                         normal[1], sin_theta, cos_theta, 0.0,
+                         1.0, 0.0, 0.0, 1.0]),
+            l=np.array([bound, limits.min_linear_speed, -lateral_limit, 0.0]),
+            u=np.array([np.inf, limits.max_linear_speed, lateral_limit, np.inf]))
+        start = time.perf_counter()
+        result = self._solver.solve(raise_error=False)
+        iterations = int(result.info.iter)
+        if not _succeeded(result):
+            # A warm start from a very different previous problem can stall ADMM near a
+            # degenerate vertex; the same problem converges from a cold start.
+            self._solver.warm_start(x=np.zeros(_NUM_VARIABLES), y=np.zeros(_NUM_ROWS))
+            result = self._solver.solve(raise_error=False)
+            iterations += int(result.info.iter)
+        solve_time = time.perf_counter() - start
+        if not _succeeded(result):
+            return np.zeros(2), self._status(
+                (0.0, 0.0), np.zeros(2), u_nom, constraint, FALLBACK, iterations, solve_time,
+                f'OSQP failed ({result.info.status}): braking')
+        u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta)
+        if constraint is None:
+            status, reason = SOLVED, 'speed limits active'
+        elif bound - normal @ u_safe > SLACK_TOLERANCE:
+            status, reason = RELAXED, 'barrier conflicts with the speed limits: row relaxed'
+        else:
+            status, reason = SOLVED, 'barrier or speed limits active'
+        return u_safe, self._status((v, w), u_safe, u_nom, constraint, status, iterations,
+                                    solve_time, reason)
+
+    def _barrier_row(self, constraint):
+        """Normalised barrier row ``(n, b)`` meaning n . u >= b (b = -inf without constraint)."""
+        if constraint is None:
+            return np.zeros(2), -np.inf
+        bound = -constraint.dh_dt - self.alpha_gain * constraint.h
+        norm = float(np.hypot(*constraint.grad))
+        if norm < GRADIENT_FLOOR:
+            return np.zeros(2), bound
+        return constraint.grad / norm, bound / norm
+
+    def _admissible(self, u, normal, bound, cos_theta, sin_theta, lateral_limit):
+        """Whether ``u`` satisfies every row exactly (then it is the QP's solution)."""
+        v = cos_theta * u[0] + sin_theta * u[1]
+        lateral = -sin_theta * u[0] + cos_theta * u[1]
+        return (normal @ u >= bound
+                and self.limits.min_linear_speed <= v <= self.limits.max_linear_speed
+                and abs(lateral) <= lateral_limit)
+
+    def _within_limits(self, u, theta):
+        """Return ``(u, v, w)`` without the solver's residual limit violation.
+
+        The residual is of the order of the solver tolerance. v and w are returned as clipped
+        because mapping the clipped u back to (v, w) could round outside the limits again.
+        """
+        v, w = to_unicycle(u, theta, self.distance)
+        limits = self.limits
+        clipped_v = min(max(v, limits.min_linear_speed), limits.max_linear_speed)
+        clipped_w = min(max(w, -limits.max_angular_speed), limits.max_angular_speed)
+        if (clipped_v, clipped_w) == (v, w):
+            return u, v, w
+        return from_unicycle(clipped_v, clipped_w, theta, self.distance), clipped_v, clipped_w
+
+    def _status(self, command, u_safe, u_nom, constraint, status, iterations, solve_time,
+                reason):
+        """Assemble the status of the returned command; the slack is measured on it."""
+        v, w = command
+        if constraint is None:
+            slack, h, dh_dt = 0.0, math.nan, math.nan
+        else:
+            h, dh_dt = constraint.h, constraint.dh_dt
+            condition = float(constraint.grad @ u_safe) + dh_dt + self.alpha_gain * h
+            slack = max(0.0, -condition)
+        return CertifyStatus(status=status, v=v, w=w, slack=slack,
+                             deviation=float(np.hypot(*(u_safe - u_nom))), h=h, dh_dt=dh_dt,
+                             iterations=iterations, solve_time=solve_time, reason=reason)

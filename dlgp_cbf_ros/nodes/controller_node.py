@@ -1,0 +1,393 @@
+"""Safety controller node: CBF-QP (DLGP-CBF or GP-CBF barrier) or MPC-DCBF, goal or filter mode.
+
+Goal mode drives to ``goal`` (parameter) or the last ``goal_pose``; filter mode makes any
+``cmd_vel_in`` (teleop, Nav2) safe, like Nav2's collision monitor. Exact sync pairs odometry and
+constraint (MPC-DCBF: tracked obstacles) by identical stamps and publishes one command per pair;
+latest sync computes at every constraint (MPC-DCBF: every odometry) with the newest inputs. A
+watchdog commands zero velocity when an input is older than its timeout.
+"""
+
+import math
+import time
+from collections import OrderedDict
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from dlgp_cbf_ros.control.cbf_qp import CBFQP, FALLBACK, RELAXED, RobotLimits
+from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_unicycle,
+                                                leading_point)
+from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS
+from dlgp_cbf_ros.control.nominal import GoToGoal
+from dlgp_cbf_ros.nodes.common import (ParamSpec, RELIABLE_QOS, SENSOR_SUB_QOS,
+                                       declare_parameters, make_status, make_twist, read_cloud,
+                                       read_twist, run_node, stamp_key, twist_type)
+
+CBF_METHODS = ('dlgp_cbf', 'gp_cbf')
+METHODS = CBF_METHODS + ('mpc_dcbf',)
+STOPPED = 'stopped'
+CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
+# Unmatched stamps kept while waiting for their partner (a few seconds of messages).
+PAIR_BUFFER = 50
+
+PARAMETERS = (
+    ParamSpec('method', 'dlgp_cbf', 'controller: CBF-QP with the DLGP-CBF or GP-CBF barrier, '
+              'or the MPC-DCBF baseline', choices=METHODS),
+    ParamSpec('mode', 'goal', 'goal: drive to the goal; filter: make cmd_vel_in safe',
+              choices=('goal', 'filter')),
+    ParamSpec('sync_mode', 'exact', 'exact: one command per stamp-matched input pair; latest: '
+              'compute with the newest inputs', choices=('exact', 'latest')),
+    ParamSpec('stamped_cmd', False, 'publish cmd_vel as TwistStamped instead of Twist'),
+    ParamSpec('stamped_cmd_in', False, 'expect cmd_vel_in as TwistStamped instead of Twist'),
+    ParamSpec('leading_point_distance', 0.1, 'L of the virtual leading point (same as the '
+              'barrier)', 0.01, 1.0, unit='m'),
+    ParamSpec('max_linear_speed', 0.22, 'largest forward speed v', 0.01, 5.0, unit='m/s'),
+    ParamSpec('min_linear_speed', -0.1, 'lowest v (<= 0: reversing allowed down to it)', -5.0,
+              0.0, unit='m/s'),
+    ParamSpec('max_angular_speed', 2.84, 'largest |w|', 0.01, 20.0, unit='rad/s'),
+    ParamSpec('nominal_speed', 0.2, 'u_max of the go-to-goal controller', 0.01, 5.0,
+              unit='m/s'),
+    ParamSpec('alpha_gain', 0.2, 'gain of alpha(h) = gain * h (0.2 DLGP-CBF, 1.0 GP-CBF)',
+              0.001, 100.0, unit='1/s'),
+    ParamSpec('slack_weight', 100.0, 'penalty on the barrier-row slack of the QP', 1.0, 1e6),
+    ParamSpec('goal', [math.nan, math.nan], 'goal [x, y] in odom; NaN: wait for goal_pose',
+              unit='m'),
+    ParamSpec('goal_tolerance', 0.1, 'stop when the leading point (MPC: the robot) is this '
+              'close to the goal', 0.0, 5.0, unit='m'),
+    ParamSpec('slowdown_distance', 0.5, 'go-to-goal speed falls linearly inside this distance',
+              0.0, 10.0, unit='m'),
+    ParamSpec('control_period', 0.05, 'watchdog period', 0.005, 1.0, unit='s'),
+    ParamSpec('odom_timeout', 0.5, 'odometry older than this stops the robot', 0.01, 10.0,
+              unit='s'),
+    ParamSpec('constraint_timeout', 0.5, 'constraint (MPC: tracked obstacles) older than this '
+              'stops the robot', 0.01, 10.0, unit='s'),
+    ParamSpec('cmd_in_timeout', 0.5, 'filter mode: cmd_vel_in older than this stops the robot',
+              0.01, 10.0, unit='s'),
+    ParamSpec('mpc_horizon', 25, 'MPC-DCBF horizon N', 1, 100),
+    ParamSpec('mpc_time_step', 0.1, 'MPC-DCBF Euler step T', 0.01, 1.0, unit='s'),
+    ParamSpec('mpc_gamma', 0.3, 'MPC-DCBF decay rate gamma', 0.01, 1.0),
+    ParamSpec('mpc_safe_distance', 0.15, 'MPC-DCBF margin subtracted from the ellipse barrier',
+              0.0, 2.0, unit='m'),
+    ParamSpec('mpc_max_obstacles', 8, 'ellipse slots of the MPC-DCBF NLP (nearest kept)', 0, 50),
+    ParamSpec('mpc_reference_spacing', 0.1, 'MPC-DCBF reference point spacing', 0.01, 1.0,
+              unit='m'),
+    ParamSpec('mpc_max_iter', 2000, 'IPOPT iteration limit', 1, 100000),
+)
+
+DESCRIPTION = __doc__.strip().splitlines()[0]
+
+
+def pose_from_odometry(msg):
+    """Return ``(x, y, yaw)`` of an Odometry pose [m, m, rad]; raise ValueError if not finite."""
+    position, q = msg.pose.pose.position, msg.pose.pose.orientation
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    pose = np.array([position.x, position.y, yaw])
+    if not np.all(np.isfinite(pose)):
+        raise ValueError(f'non-finite odometry pose {pose.tolist()}')
+    return pose
+
+
+def constraint_from_cloud(msg):
+    """Return ``(point, (h, grad, dh_dt))`` or None for an empty cloud (no constraint).
+
+    Raises
+    ------
+    ValueError
+        If fields are missing, there is more than one point or a value is not finite.
+    """
+    if msg.width * msg.height == 0:
+        return None
+    columns = read_cloud(msg, CONSTRAINT_FIELDS)
+    if len(columns['h']) != 1:
+        raise ValueError(f'barrier/constraint must hold 0 or 1 point, got {len(columns["h"])}')
+    values = {name: float(columns[name][0]) for name in CONSTRAINT_FIELDS}
+    if not all(math.isfinite(value) for value in values.values()):
+        raise ValueError(f'non-finite barrier constraint {values}')
+    point = np.array([values['x'], values['y']])
+    return point, (values['h'], np.array([values['grad_x'], values['grad_y']]),
+                   values['dh_dt'])
+
+
+def tracks_from_cloud(msg):
+    """Return tracked ellipses as an (M, 9) array (columns ``TRACK_FIELDS``)."""
+    if msg.width * msg.height == 0:
+        return np.empty((0, len(TRACK_FIELDS)))
+    columns = read_cloud(msg, TRACK_FIELDS)
+    tracks = np.column_stack([columns[name].astype(float) for name in TRACK_FIELDS])
+    if not np.all(np.isfinite(tracks)):
+        raise ValueError('non-finite tracked obstacle')
+    return tracks
+
+
+class ControllerNode(Node):
+    """Publish safe ``cmd_vel`` from odometry and the barrier constraint or tracked ellipses."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__('controller_node', **node_kwargs)
+        self.params = p = declare_parameters(self, PARAMETERS)
+        self.is_mpc = p.method == 'mpc_dcbf'
+        if self.is_mpc and p.mode == 'filter':
+            raise ValueError('filter mode needs a CBF method (dlgp_cbf or gp_cbf): MPC-DCBF '
+                             'plans its own inputs and has no nominal command to filter')
+        self.limits = RobotLimits(p.max_linear_speed, p.min_linear_speed, p.max_angular_speed)
+        if self.is_mpc:
+            self.mpc = MPCDCBF(MPCSettings(
+                horizon=p.mpc_horizon, time_step=p.mpc_time_step, gamma=p.mpc_gamma,
+                safe_distance=p.mpc_safe_distance, max_obstacles=p.mpc_max_obstacles,
+                reference_spacing=p.mpc_reference_spacing, max_linear_speed=p.max_linear_speed,
+                max_angular_speed=p.max_angular_speed, min_linear_speed=p.min_linear_speed,
+                goal_tolerance=p.goal_tolerance, max_iter=p.mpc_max_iter))
+        else:
+            self.qp = CBFQP(self.limits, p.leading_point_distance, p.alpha_gain, p.slack_weight)
+        self.nominal = GoToGoal(p.nominal_speed, p.goal_tolerance, p.slowdown_distance)
+        goal = np.asarray(p.goal, dtype=float)
+        if goal.shape != (2,):
+            raise ValueError(f'goal must be [x, y], got {p.goal}')
+        self.goal = goal if np.all(np.isfinite(goal)) else None
+        self.path_start = None
+
+        self.odometry = OrderedDict()   # stamp key -> (stamp, pose or error text)
+        self.obstacles = OrderedDict()  # stamp key -> constraint / tracks or error text
+        self.received = {}              # input name -> node-clock receipt time [s]
+        self.filter_input = None        # (v, w) or error text
+        self.armed = False              # a command was published: the watchdog may stop it
+        self.last_stop_reason = ''
+        self.counters = dict.fromkeys(('commands', 'relaxed', 'fallback', 'stopped',
+                                       'rejected', 'unmatched'), 0)
+        self.last_level = DiagnosticStatus.OK
+        self.last_message = 'waiting for inputs'
+
+        self.cmd_publisher = self.create_publisher(twist_type(p.stamped_cmd), 'cmd_vel',
+                                                   RELIABLE_QOS)
+        self.status_publisher = self.create_publisher(DiagnosticStatus, 'controller/status',
+                                                      RELIABLE_QOS)
+        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_subscription(Odometry, 'odom', self.on_odometry, SENSOR_SUB_QOS)
+        obstacle_topic = 'tracked_obstacles' if self.is_mpc else 'barrier/constraint'
+        self.create_subscription(PointCloud2, obstacle_topic, self.on_obstacles, RELIABLE_QOS)
+        if p.mode == 'filter':
+            self.create_subscription(twist_type(p.stamped_cmd_in), 'cmd_vel_in',
+                                     self.on_cmd_in, RELIABLE_QOS)
+        else:
+            self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, RELIABLE_QOS)
+        self.create_timer(p.control_period, self.on_watchdog)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def now(self):
+        """Node clock (sim time when use_sim_time) [s]."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_odometry(self, msg):
+        """Store the pose for its stamp; MPC-DCBF in latest mode computes at every pose."""
+        self.received['odometry'] = self.now()
+        try:
+            entry = pose_from_odometry(msg)
+        except ValueError as error:
+            entry = f'rejected odometry: {error}'
+            self.counters['rejected'] += 1
+        if self.is_mpc and self.params.sync_mode == 'latest':
+            if self.obstacles:
+                self.compute(msg.header.stamp, entry, next(reversed(self.obstacles.values())))
+            return
+        key = stamp_key(msg.header.stamp)
+        self._store(self.odometry, key, (msg.header.stamp, entry))
+        self.try_pair(key)
+
+    def on_obstacles(self, msg):
+        """Store the constraint (or tracked ellipses) for its stamp and try to pair it."""
+        self.received['obstacles'] = self.now()
+        try:
+            entry = tracks_from_cloud(msg) if self.is_mpc else constraint_from_cloud(msg)
+        except ValueError as error:
+            entry = f'rejected {"tracked_obstacles" if self.is_mpc else "constraint"}: {error}'
+            self.counters['rejected'] += 1
+        key = stamp_key(msg.header.stamp)
+        if self.is_mpc and self.params.sync_mode == 'latest':
+            # Only the newest ellipses are used; nothing waits for a partner.
+            self.obstacles.clear()
+            self.obstacles[key] = entry
+            return
+        self._store(self.obstacles, key, entry)
+        self.try_pair(key)
+
+    def on_cmd_in(self, msg):
+        """Remember the command to filter; a non-finite one is rejected and stops the robot."""
+        self.received['cmd_vel_in'] = self.now()
+        try:
+            self.filter_input = read_twist(msg)
+        except ValueError as error:
+            self.filter_input = f'rejected cmd_vel_in: {error}'
+            self.counters['rejected'] += 1
+            self.get_logger().warn(self.filter_input)
+
+    def on_goal(self, msg):
+        """Take a new goal (frame odom)."""
+        goal = np.array([msg.pose.position.x, msg.pose.position.y])
+        if msg.header.frame_id not in ('', 'odom') or not np.all(np.isfinite(goal)):
+            self.counters['rejected'] += 1
+            self.get_logger().warn(f'rejected goal_pose in frame {msg.header.frame_id!r}: '
+                                   f'{goal.tolist()} (need finite, frame odom)')
+            return
+        self.goal = goal
+        self.path_start = None
+        if self.is_mpc:
+            self.mpc.reset()
+
+    def _store(self, buffer, key, entry):
+        buffer[key] = entry
+        while len(buffer) > PAIR_BUFFER:
+            buffer.popitem(last=False)
+            self.counters['unmatched'] += 1
+
+    def try_pair(self, key):
+        """Compute once both inputs of ``key`` are present; drop everything older."""
+        if key not in self.odometry or key not in self.obstacles:
+            return
+        stamp, pose = self.odometry.pop(key)
+        obstacles = self.obstacles.pop(key)
+        for buffer in (self.odometry, self.obstacles):
+            for old in [k for k in buffer if k < key]:
+                del buffer[old]
+                self.counters['unmatched'] += 1
+        self.compute(stamp, pose, obstacles)
+
+    # --- control ----------------------------------------------------------------------------
+
+    def stale_reason(self):
+        """Text naming the first input older than its timeout, or '' if all are fresh."""
+        p = self.params
+        now = self.now()
+        required = [('odometry', p.odom_timeout),
+                    ('obstacles', p.constraint_timeout)]
+        if p.mode == 'filter':
+            required.append(('cmd_vel_in', p.cmd_in_timeout))
+        for name, timeout in required:
+            received = self.received.get(name)
+            if received is None:
+                return f'no {self._topic(name)} received'
+            if now - received > timeout:
+                return f'{self._topic(name)} older than {timeout} s (stale)'
+        return ''
+
+    def _topic(self, name):
+        if name == 'obstacles':
+            return 'tracked_obstacles' if self.is_mpc else 'barrier/constraint'
+        return name
+
+    def compute(self, stamp, pose, obstacles):
+        """Publish one command for the matched pose and obstacle input of ``stamp``."""
+        start = time.perf_counter()
+        reason = self.stale_reason()
+        for entry in (pose, obstacles, self.filter_input):
+            if isinstance(entry, str):
+                reason = reason or entry
+        if reason:
+            self.stop(stamp, reason)
+            return
+        if self.params.mode == 'goal' and self.goal is None:
+            self.stop(stamp, 'no goal (set the goal parameter or publish goal_pose)',
+                      level=DiagnosticStatus.WARN)
+            return
+        if self.is_mpc:
+            self.compute_mpc(stamp, pose, obstacles, start)
+        else:
+            self.compute_cbf(stamp, pose, obstacles, start)
+
+    def compute_cbf(self, stamp, pose, constraint, start):
+        """CBF-QP on the leading point for the nominal (goal) or filtered (teleop) input."""
+        p = self.params
+        point = leading_point(pose, p.leading_point_distance)
+        barrier = None
+        if constraint is not None:
+            evaluation_point, barrier = constraint
+            try:
+                check_evaluation_point(evaluation_point, pose, p.leading_point_distance)
+            except ValueError as error:
+                self.counters['rejected'] += 1
+                self.stop(stamp, f'rejected constraint: {error}', level=DiagnosticStatus.ERROR)
+                return
+        reason_prefix = ''
+        if p.mode == 'filter':
+            u_nom = from_unicycle(*self.filter_input, pose[2], p.leading_point_distance)
+        else:
+            nominal = self.nominal.command(point, self.goal)
+            u_nom = nominal.u
+            reason_prefix = 'goal reached; ' if nominal.reached else ''
+        u_safe, status = self.qp.certify(pose, u_nom, barrier)
+        self.counters['relaxed'] += status.status == RELAXED
+        self.counters['fallback'] += status.status == FALLBACK
+        level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
+        self.publish(stamp, status.v, status.w, level, {
+            'h': status.h, 'dh_dt': status.dh_dt, 'slack': status.slack,
+            'u_nom_x': float(u_nom[0]), 'u_nom_y': float(u_nom[1]),
+            'u_x': float(u_safe[0]), 'u_y': float(u_safe[1]), 'deviation': status.deviation,
+            'status': status.status, 'reason': reason_prefix + status.reason}, start)
+
+    def compute_mpc(self, stamp, pose, tracks, start):
+        """MPC-DCBF toward the goal along the straight path from where the goal was taken."""
+        if self.path_start is None:
+            self.path_start = pose[:2].copy()
+        (v, w), status = self.mpc.solve(pose, self.goal, tracks, self.path_start)
+        self.counters['fallback'] += status.status == FALLBACK
+        level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
+        self.publish(stamp, v, w, level, {
+            'h': status.min_barrier, 'dh_dt': math.nan, 'slack': 0.0,
+            'u_nom_x': math.nan, 'u_nom_y': math.nan, 'u_x': math.nan, 'u_y': math.nan,
+            'deviation': math.nan, 'status': status.status,
+            'reason': status.reason or status.solver_status}, start)
+
+    def stop(self, stamp, reason, level=DiagnosticStatus.ERROR):
+        """Command zero velocity and say why."""
+        start = time.perf_counter()
+        self.counters['stopped'] += 1
+        if reason != self.last_stop_reason:
+            self.get_logger().warn(f'stopping: {reason}')
+        self.last_stop_reason = reason
+        nan = math.nan
+        self.publish(stamp, 0.0, 0.0, level, {
+            'h': nan, 'dh_dt': nan, 'slack': 0.0, 'u_nom_x': nan, 'u_nom_y': nan, 'u_x': 0.0,
+            'u_y': 0.0, 'deviation': nan, 'status': STOPPED, 'reason': reason}, start)
+
+    def publish(self, stamp, v, w, level, values, start):
+        """Publish cmd_vel and controller/status (keys of docs/interfaces.md)."""
+        self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
+        self.armed = True
+        self.counters['commands'] += 1
+        values = dict(values, v=float(v), w=float(w),
+                      compute_ms=(time.perf_counter() - start) * 1e3)
+        order = ('h', 'dh_dt', 'slack', 'u_nom_x', 'u_nom_y', 'u_x', 'u_y', 'v', 'w',
+                 'deviation', 'status', 'reason', 'compute_ms')
+        self.last_level, self.last_message = level, values['status']
+        self.status_publisher.publish(make_status(
+            'controller', level, values['status'], {key: values[key] for key in order}))
+
+    def on_watchdog(self):
+        """Stop the robot while an input is stale (only once a command has been sent)."""
+        reason = self.stale_reason()
+        if reason and self.armed:
+            self.stop(self.get_clock().now().to_msg(), reason)
+
+    def publish_diagnostics(self):
+        """ROS diagnostics: health, last stop reason and counters."""
+        status = make_status(f'{self.get_name()}: {self.params.method}', self.last_level,
+                             self.last_message,
+                             dict(self.counters, last_stop_reason=self.last_stop_reason,
+                                  mode=self.params.mode, sync_mode=self.params.sync_mode))
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_publisher.publish(array)
+
+
+def main(args=None):
+    """Run the controller node."""
+    return run_node(ControllerNode, PARAMETERS, DESCRIPTION, args)
+
+
+if __name__ == '__main__':
+    main()

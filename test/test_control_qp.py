@@ -1,0 +1,151 @@
+"""CBF-QP safety filter: closed-form agreement, limits, slack, fallback, fixed OSQP pattern."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import osqp
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from dlgp_cbf_ros.control.cbf_qp import (CBFQP, FALLBACK, RELAXED, RobotLimits, SOLVED)
+from dlgp_cbf_ros.control.leading_point import to_unicycle
+
+PAPER_LIMITS = RobotLimits(max_linear_speed=0.8, min_linear_speed=-0.1, max_angular_speed=2.84)
+WIDE_LIMITS = RobotLimits(max_linear_speed=50.0, min_linear_speed=-50.0, max_angular_speed=500.0)
+L = 0.1
+ALPHA = 0.2
+
+finite = st.floats(-1.0, 1.0, allow_nan=False)
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+def half_plane_projection(u_nom, constraint, alpha):
+    """Closed-form solution of min |u - u_nom|^2 s.t. grad . u >= -dh_dt - alpha h."""
+    h, grad, dh_dt = constraint
+    grad = np.asarray(grad)
+    deficit = -dh_dt - alpha * h - grad @ u_nom
+    return u_nom + max(0.0, deficit) / (grad @ grad) * grad
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta=angles, ux=finite, uy=finite, h=st.floats(-0.5, 2.0), gx=finite, gy=finite,
+       dh_dt=finite)
+def test_solution_equals_half_plane_projection_when_only_the_barrier_row_is_active(
+        theta, ux, uy, h, gx, gy, dh_dt):
+    grad = np.array([gx, gy])
+    assume(np.hypot(gx, gy) > 0.1)
+    qp = CBFQP(WIDE_LIMITS, L, ALPHA)
+    u_nom = np.array([ux, uy])
+    u_safe, status = qp.certify([0.0, 0.0, theta], u_nom, (h, grad, dh_dt))
+    expected = half_plane_projection(u_nom, (h, grad, dh_dt), ALPHA)
+    assert status.status == SOLVED
+    assert status.slack == pytest.approx(0.0, abs=1e-6)
+    # OSQP's accuracy: when u_nom lies within ~1e-6 of the boundary the row's multiplier is
+    # below the solver tolerance, polishing cannot identify the active set and the answer is
+    # off by up to about 1e-5 (on the safe side in the cases seen).
+    np.testing.assert_allclose(u_safe, expected, atol=2e-5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(theta=angles, ux=st.floats(-3, 3), uy=st.floats(-3, 3), h=st.floats(-1.0, 2.0),
+       gx=st.floats(-5, 5), gy=st.floats(-5, 5), dh_dt=st.floats(-2, 2),
+       constrained=st.booleans())
+def test_returned_command_always_respects_the_speed_limits(
+        theta, ux, uy, h, gx, gy, dh_dt, constrained):
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    constraint = (h, [gx, gy], dh_dt) if constrained else None
+    u_safe, status = qp.certify([1.0, -2.0, theta], [ux, uy], constraint)
+    assert status.status in (SOLVED, RELAXED)
+    assert PAPER_LIMITS.min_linear_speed <= status.v <= PAPER_LIMITS.max_linear_speed
+    assert abs(status.w) <= PAPER_LIMITS.max_angular_speed
+    np.testing.assert_allclose(to_unicycle(u_safe, theta, L), (status.v, status.w), atol=1e-9)
+
+
+def test_conflict_between_barrier_and_limits_is_relaxed_with_the_smallest_slack():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    # Heading +x, h grows toward -x and the row demands u_x <= -0.5, but v >= -0.1 and at
+    # theta = 0 the lateral motion cannot help: the best is u_x = -0.1, violating by 0.4.
+    h, dh_dt = 0.0, -0.5
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (h, [-1.0, 0.0], dh_dt))
+    assert status.status == RELAXED
+    assert status.slack == pytest.approx(0.4, abs=1e-4)
+    assert status.v == pytest.approx(-0.1, abs=1e-6)
+    assert u_safe[0] == pytest.approx(-0.1, abs=1e-6)
+
+
+def test_feasible_nominal_input_passes_unchanged_without_the_solver():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    u_nom = np.array([0.3, 0.01])
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], u_nom, (1.0, [1.0, 0.0], 0.0))
+    np.testing.assert_array_equal(u_safe, u_nom)
+    assert (status.status, status.iterations, status.deviation) == (SOLVED, 0, 0.0)
+
+
+def test_without_constraint_only_the_limits_bind():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], [2.0, 0.0], None)
+    assert status.status == SOLVED
+    assert status.v == pytest.approx(0.8, abs=1e-6)
+    assert math.isnan(status.h) and status.slack == 0.0
+
+
+def test_flat_barrier_with_a_violated_condition_reports_the_violation_as_slack():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    # grad = 0: no input changes the condition dh_dt + alpha h = -0.3 < 0.
+    _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.5, [0.0, 0.0], -0.4))
+    assert status.status == RELAXED
+    assert status.slack == pytest.approx(0.3, abs=1e-6)
+
+
+def test_solver_failure_brakes_with_fallback_status():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+
+    class NonConverging:
+        def update(self, **_):
+            pass
+
+        def warm_start(self, **_):
+            pass
+
+        def solve(self, **_):
+            info = SimpleNamespace(status='maximum iterations reached', iter=10000,
+                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+            return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
+
+    qp._solver = NonConverging()
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5))
+    np.testing.assert_array_equal(u_safe, [0.0, 0.0])
+    assert (status.status, status.v, status.w) == (FALLBACK, 0.0, 0.0)
+    assert 'braking' in status.reason
+
+
+def test_warm_started_solver_matches_a_fresh_one_when_zero_entries_become_nonzero():
+    """theta = 0 makes entries of A zero; later steps make them non-zero (fixed pattern)."""
+    rng = np.random.default_rng(3)
+    warm = CBFQP(PAPER_LIMITS, L, ALPHA)
+    for theta in [0.0, 0.7, 0.0, -2.0, math.pi / 2, 0.0, 1.2]:
+        u_nom = rng.normal(size=2) * 0.5
+        constraint = (rng.uniform(-0.2, 0.5), rng.normal(size=2), rng.normal() * 0.3)
+        u_warm, _ = warm.certify([0.0, 0.0, theta], u_nom, constraint)
+        u_fresh, _ = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, theta], u_nom,
+                                                           constraint)
+        np.testing.assert_allclose(u_warm, u_fresh, atol=1e-5)
+
+
+@pytest.mark.parametrize('state, u_nom, constraint', [
+    ([0.0, 0.0, math.nan], [0.1, 0.0], None),
+    ([0.0, 0.0, 0.0], [math.inf, 0.0], None),
+    ([0.0, 0.0, 0.0], [0.1, 0.0], (math.nan, [1.0, 0.0], 0.0)),
+    ([0.0, 0.0, 0.0], [0.1, 0.0], (0.1, [1.0, 0.0, 0.0], 0.0)),
+    ([0.0, 0.0], [0.1, 0.0], None),
+])
+def test_invalid_inputs_raise_value_error(state, u_nom, constraint):
+    with pytest.raises(ValueError):
+        CBFQP(PAPER_LIMITS, L, ALPHA).certify(state, u_nom, constraint)
+
+
+def test_limits_that_forbid_stopping_are_rejected():
+    with pytest.raises(ValueError, match='braking'):
+        RobotLimits(max_linear_speed=0.8, min_linear_speed=0.1, max_angular_speed=1.0)
