@@ -58,7 +58,7 @@ def executor(ros_context):
 
 @pytest.fixture
 def make_node(ros_context, executor):
-    """Return a factory ``make_node(name, **kwargs)`` creating plain nodes on the test context."""
+    """Return a factory that creates plain nodes on the test context (kwargs go to the node)."""
     import rclpy
 
     def factory(name, **kwargs):

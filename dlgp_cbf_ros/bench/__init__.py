@@ -1,1 +1,1 @@
-"""Benchmark scripts (run with ``python -m dlgp_cbf_ros.bench.<name>``); they measure, tests assert."""
+"""Benchmark scripts (``python -m dlgp_cbf_ros.bench.<name>``): they measure, tests assert."""

@@ -1,0 +1,82 @@
+"""Campaign pieces: random worlds are valid and feasible, summaries are correct statistics."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from dlgp_cbf_ros import campaign
+from dlgp_cbf_ros.sim.robot import MODELS
+from dlgp_cbf_ros.sim.world import load_world
+from dlgp_cbf_ros.worldgen import CLEAR_MARGIN, random_world_dict, write_random_worlds
+
+
+def test_random_worlds_keep_start_and_goal_clear_over_every_obstacle_sweep(tmp_path):
+    paths = write_random_worlds(25, seed=3, out_dir=tmp_path)
+    footprint = MODELS['burger'].footprint_radius
+    for path in paths:
+        world = load_world(path)
+        assert any(o.is_dynamic for o in world.obstacles)
+        assert any(not o.is_dynamic for o in world.obstacles)
+        start = np.array(world.robot.start[:2])
+        for t in np.arange(0.0, 60.0, 0.25):
+            for end in (start, world.goal):
+                assert world.surface_distances(end, t).min() >= footprint + CLEAR_MARGIN - 1e-9
+
+
+def test_random_world_depends_only_on_seed_and_index():
+    assert random_world_dict(7, seed=1) == random_world_dict(7, seed=1)
+    assert random_world_dict(7, seed=1) != random_world_dict(7, seed=2)
+    assert random_world_dict(7, seed=1) != random_world_dict(8, seed=1)
+
+
+def test_expand_worlds_rejects_bad_specs(tmp_path):
+    with pytest.raises(ValueError, match='random:N'):
+        campaign.expand_worlds(['random:M=3'], tmp_path)
+    with pytest.raises(ValueError, match='not found'):
+        campaign.expand_worlds(['no/such/world.yaml'], tmp_path)
+    assert len(campaign.expand_worlds(['random:N=2,seed=5'], tmp_path)) == 2
+
+
+def test_mean_interval_matches_student_t():
+    values = [1.0, 2.0, 4.0, 7.0]
+    mean, low, high = campaign.mean_interval(values)
+    half = stats.t.ppf(0.975, 3) * np.std(values, ddof=1) / 2.0
+    assert mean == pytest.approx(3.5)
+    assert (low, high) == pytest.approx((3.5 - half, 3.5 + half))
+    assert campaign.mean_interval([None]) == (None, None, None)
+
+
+def _result(method, reached, collided, clearance, arrival):
+    return {'job': {'world': 'w.yaml', 'method': method, 'seed': 0, 'out': ''},
+            'metrics': {'reached_goal': reached, 'collided': collided,
+                        'min_clearance_m': clearance, 'arrival_time_s': arrival}}
+
+
+def test_summary_counts_success_collision_and_failed_runs():
+    results = [_result('dlgp_cbf', True, False, 0.3, 20.0),
+               _result('dlgp_cbf', False, True, -0.01, None),
+               {'job': {'world': 'w.yaml', 'method': 'dlgp_cbf', 'seed': 0, 'out': ''},
+                'error': 'crashed'},
+               _result('gp_cbf', True, False, 0.2, 25.0)]
+    summary = campaign.summarise(results, ['dlgp_cbf', 'gp_cbf'])
+    assert summary['dlgp_cbf']['runs'] == 3
+    assert summary['dlgp_cbf']['failed_runs'] == 1
+    assert summary['dlgp_cbf']['success_rate'] == pytest.approx(1 / 3)
+    assert summary['dlgp_cbf']['collision_rate'] == pytest.approx(1 / 3)
+    assert summary['dlgp_cbf']['arrival_time_s'][0] == pytest.approx(20.0)
+    assert summary['gp_cbf']['success_rate'] == 1.0
+    assert '| dlgp_cbf | 3 | 33% | 33% |' in campaign.format_summary(summary)
+
+
+def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
+    monkeypatch.setattr(campaign, 'run_job', lambda job: {'job': {'world': job.world,
+                                                                  'method': job.method},
+                                                          'error': 'skipped'})
+    jobs = [campaign.Job(f'w{i}.yaml', 'gp_cbf', 0, '') for i in range(3)]
+    lines = []
+    with ThreadPoolExecutor(max_workers=2) as executor:
+        results = campaign.run_campaign(jobs, executor, report=lines.append)
+    assert len(results) == 3
+    assert lines[-1].startswith('[3/3]')
