@@ -77,6 +77,12 @@ def run_job(job):
     return {'job': asdict(job), 'metrics': metrics}
 
 
+def progress_bar(done, total, width=24):
+    """Text progress bar such as ``[#######.................]  12/300``."""
+    filled = round(width * done / total) if total else width
+    return f'[{"#" * filled}{"." * (width - filled)}] {done:>{len(str(total))}}/{total}'
+
+
 def run_campaign(jobs, executor, report=print):
     """Submit every job to ``executor`` and collect the results as they complete."""
     futures = [executor.submit(run_job, job) for job in jobs]
@@ -92,7 +98,8 @@ def run_campaign(jobs, executor, report=print):
                        else 'time limit')
         else:
             outcome = f'FAILED: {result["error"]}'
-        report(f'[{done}/{len(jobs)}] {Path(job["world"]).stem} {job["method"]}: {outcome}')
+        report(f'{progress_bar(done, len(jobs))} {Path(job["world"]).stem} {job["method"]}: '
+               f'{outcome}')
     return results
 
 
@@ -174,8 +181,15 @@ def main(argv=None):
             for world in worlds for method in args.methods]
     print(f'{len(jobs)} runs ({len(worlds)} worlds x {len(args.methods)} methods) on '
           f'{args.workers} workers', flush=True)
-    with ThreadPoolExecutor(max_workers=args.workers) as executor:
+    executor = ThreadPoolExecutor(max_workers=args.workers)
+    try:
         results = run_campaign(jobs, executor, report=lambda line: print(line, flush=True))
+    except KeyboardInterrupt:
+        # Runs already started get the terminal's SIGINT themselves; queued ones are dropped.
+        executor.shutdown(wait=False, cancel_futures=True)
+        print('campaign: interrupted', file=sys.stderr)
+        return 130
+    executor.shutdown()
     summary = summarise(results, args.methods)
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / 'runs.jsonl', 'w') as handle:

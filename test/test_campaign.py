@@ -79,4 +79,5 @@ def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
     with ThreadPoolExecutor(max_workers=2) as executor:
         results = campaign.run_campaign(jobs, executor, report=lines.append)
     assert len(results) == 3
-    assert lines[-1].startswith('[3/3]')
+    assert lines[-1].startswith(campaign.progress_bar(3, 3))
+    assert campaign.progress_bar(1, 4, width=8) == '[##......] 1/4'

@@ -22,6 +22,7 @@ METHOD_STYLE = {'dlgp_cbf': ('DLGP-CBF', 'tab:red'), 'gp_cbf': ('GP-CBF', 'tab:b
                 'mpc_dcbf': ('MPC-DCBF', 'tab:green')}
 DYNAMIC_COLOURS = ('tab:orange', 'tab:purple', 'tab:cyan', 'tab:olive', 'tab:pink', 'tab:brown')
 MAX_SNAPSHOTS = 4
+FRAME_MARGIN = 1.5  # [m] around the robots' paths, start, goal and static obstacles
 
 
 def _series(rows, key):
@@ -76,21 +77,31 @@ def draw_trajectories(world, runs, path, snapshots):
         for t in snapshots:
             axes.add_patch(_obstacle_patch(obstacle, t, fill=False, linestyle=':',
                                            edgecolor=colour, linewidth=1.2))
+    start, goal = world.robot.start, world.goal
     for method, rows in runs.items():
         label, colour = METHOD_STYLE[method]
         times = _series(rows, 'time')
         x, y, yaw = _series(rows, 'x'), _series(rows, 'y'), _series(rows, 'yaw')
         axes.plot(x, y, color=colour, linewidth=1.8, label=label)
         for t in snapshots:
+            if t > times[-1]:
+                continue
             k = int(np.argmin(np.abs(times - t)))
             axes.add_patch(_robot_patch(x[k], y[k], yaw[k], radius, colour))
             axes.annotate(f'{t:.1f} s', (x[k], y[k]), textcoords='offset points',
                           xytext=(4, 6), fontsize=7, color=colour)
-    start, goal = world.robot.start, world.goal
     axes.plot(start[0], start[1], 'ks', markersize=6, label='start')
     axes.plot(goal[0], goal[1], 'k*', markersize=12, label='goal')
+    # Frame the robots' region; moving obstacles' full sweeps may extend far beyond it.
+    region = np.vstack([np.column_stack([_series(rows, 'x'), _series(rows, 'y')])
+                        for rows in runs.values()]
+                       + [np.array([start[:2], goal])]
+                       + [o.position_at(0.0)[None, :] for o in world.obstacles
+                          if not o.is_dynamic])
+    low, high = np.nanmin(region, axis=0) - FRAME_MARGIN, np.nanmax(region, axis=0) + FRAME_MARGIN
+    axes.set_xlim(low[0], high[0])
+    axes.set_ylim(low[1], high[1])
     axes.set_aspect('equal')
-    axes.autoscale_view()
     axes.set_xlabel('x [m]')
     axes.set_ylabel('y [m]')
     title = f'{world.name}: trajectories'
