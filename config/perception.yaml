@@ -19,6 +19,7 @@ perception_node:
     circle_max_rms: 0.02
     circle_min_points: 6
     gate_distance: 1.0
+    gate_mahalanobis: 3.72
     confirm_hits: 3
     max_misses: 5
     max_tracks: 128

@@ -27,7 +27,11 @@ def reference_area(points):
         matrix, c = transform(z)
         return 1.0 - np.sum(((points - c) @ matrix.T) ** 2, axis=1)
 
+    # Bounds on the log-diagonal keep SLSQP's line search from overflowing exp (a cluster is
+    # neither 1e-13 m nor 1e13 m wide).
+    log_bounds = (-30.0, 30.0)
     solution = minimize(lambda z: -(z[0] + z[2]), start, method='SLSQP',
+                        bounds=[log_bounds, (None, None), log_bounds, (None, None), (None, None)],
                         constraints=[{'type': 'ineq', 'fun': constraints}],
                         options={'ftol': 1e-12, 'maxiter': 500})
     matrix, c = transform(solution.x)

@@ -15,16 +15,26 @@ from perception_scenes import beam_angles, Circle, RANGE_MAX, RANGE_MIN, render,
 PERIOD = 0.1
 
 
-def drive(shapes, duration, params=None, seed=0):
-    """Robot drives at 0.65 m/s along x, weaving; yield (t, shapes, result) per scan."""
+def weaving(t):
+    """Robot pose at ``t`` [s]: 0.65 m/s along x, weaving."""
+    return (-2.0 + 0.65 * t, 0.3 * math.sin(t), 0.3 * math.cos(t))
+
+
+def drive(shapes, duration, params=None, seed=0, path=weaving):
+    """Scan ``shapes`` from the robot's ``path``; yield (t, result) per scan."""
     rng = np.random.default_rng(seed)
     pipeline = PerceptionPipeline(params)
     for step in range(int(round(duration / PERIOD))):
         t = step * PERIOD
-        pose = (-2.0 + 0.65 * t, 0.3 * math.sin(t), 0.3 * math.cos(t))
+        pose = path(t)
         result = pipeline.process(render(shapes, pose, t, rng), beam_angles(), pose, t,
                                   RANGE_MIN, RANGE_MAX)
         yield t, result
+
+
+def standing(t):
+    """Robot pose at ``t`` [s]: still at the origin, facing +x."""
+    return (0.0, 0.0, 0.0)
 
 
 def track_near(result, centre, radius=0.4):
@@ -52,6 +62,46 @@ def test_moving_circles_velocity_error_below_a_tenth_within_one_second():
     assert worst < 0.1
 
 
+@pytest.mark.parametrize('seed', [0, 1])
+def test_partly_hidden_moving_circle_keeps_its_velocity(seed):
+    # A short wall in front hides the lower half of a circle moving away at 0.3 m/s for the
+    # whole run. The fitted circle's centre does not depend on the hidden part, so hiding must not
+    # inflate its noise until the significance test reports the circle static (it did: 0.3 m/s
+    # error throughout).
+    mover = Circle((2.5, 0.0), 0.3, (0.3, 0.0))
+    scene = [mover, Wall((1.5, -1.0), (1.5, 0.0))]
+    for t, result in drive(scene, duration=3.0, seed=seed, path=standing):
+        if t < 1.0 - 1e-9:
+            continue
+        track = track_near(result, mover.centre(t))
+        assert track is not None, f'no track at t={t}'
+        assert math.hypot(track.vx - 0.3, track.vy) < 0.1, f't={t}'
+
+
+def test_tracks_do_not_jump_onto_the_merged_cluster_of_a_passing_obstacle():
+    # A circle at 0.5 m/s passes 0.25 m beside a static one: for about 2 s DBSCAN merges them
+    # into one cluster. Neither track may take that cluster's centre (it did, within d_max, and
+    # the static obstacle got a velocity of about 1 m/s); the merged cluster gets its own track.
+    still = Circle((3.0, 0.0), 0.35)
+    passer = Circle((1.0, 0.9), 0.3, (0.5, 0.0))
+    scenes = list(drive([still, passer], duration=7.0, path=standing))
+    assert sum(result.status.clusters == 1 for _, result in scenes) > 10
+    _, settled = scenes[10]
+    own = {track_near(settled, still.centre(1.0)).id: still,
+           track_near(settled, passer.centre(1.0)).id: passer}
+    reports = 0
+    for t, result in scenes:
+        for track in result.tracks:
+            if track.id in own:
+                obstacle = own[track.id]
+                assert math.hypot(track.x - obstacle.centre(t)[0],
+                                  track.y - obstacle.centre(t)[1]) < 0.1, f't={t}'
+                assert math.hypot(track.vx - obstacle.velocity[0],
+                                  track.vy - obstacle.velocity[1]) < 0.1, f't={t}'
+                reports += 1
+    assert reports > 40
+
+
 STATIC = [Circle((0.0, 2.0), 0.3), Circle((2.0, -2.0), 0.5), Circle((-1.0, -2.5), 0.2),
           Wall((1.0, 3.5), (2.5, 4.0)), Wall((-6.0, -4.5), (6.0, -4.5))]
 
@@ -67,6 +117,14 @@ def test_static_obstacles_seen_from_a_moving_robot_stay_still():
     speeds = static_speeds()
     assert len(speeds) > 40        # four trackable obstacles over most of 40 scans
     assert np.median(speeds) < 0.05
+
+
+def test_short_wall_emerging_from_occlusion_never_moves():
+    # While a nearer obstacle hides one end of the short wall, the wall's bounding-ellipse centre
+    # slides along it as more comes into view. Treated as isotropic noise, that slide was
+    # integrated into a velocity reported at 0.9 m/s once the view cleared; the hidden part
+    # extends the wall along its own axis, which is where its centre is now uncertain.
+    assert np.max(static_speeds()) < 0.05
 
 
 def test_published_pipeline_makes_static_obstacles_move():
@@ -118,6 +176,35 @@ def test_far_measurement_starts_a_new_track_beyond_the_gate():
     (first,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(0.0, 0.0))], None)
     (second,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(1.5, 0.0))], PERIOD)
     assert second is not first and second.id != first.id
+
+
+def settled_track(tracker, centre, frames=30):
+    """Feed ``frames`` identical measurements at ``centre``; return the (converged) track."""
+    for frame in range(frames):
+        (track,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=centre)],
+                                PERIOD if frame else None)
+    return track
+
+
+def test_settled_track_rejects_an_implausible_jump_within_the_distance_gate():
+    # 0.4 m in one 0.1 s frame is within d_max = 1 m but far outside what a track that has sat
+    # still for 3 s can explain (its predicted centre is known to about 2 cm).
+    tracker = Tracker(TrackerParams(gate_distance=1.0))
+    track = settled_track(tracker, (0.0, 0.0))
+    (jumped,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(0.4, 0.0))], PERIOD)
+    assert jumped is not track
+    without_test = Tracker(TrackerParams(gate_distance=1.0, gate_mahalanobis=0.0))
+    track = settled_track(without_test, (0.0, 0.0))
+    (jumped,) = without_test.step([measurement(0.3, 0.3, 0.0, centre=(0.4, 0.0))], PERIOD)
+    assert jumped is track
+
+
+def test_young_track_accepts_the_same_jump():
+    # After one frame the velocity is unknown (prior 1.5 m/s), so 0.4 m in 0.1 s is plausible.
+    tracker = Tracker(TrackerParams(gate_distance=1.0))
+    (first,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(0.0, 0.0))], None)
+    (second,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(0.4, 0.0))], PERIOD)
+    assert second is first
 
 
 def test_labels_stay_in_a_bounded_pool():

@@ -63,6 +63,9 @@ PARAMETERS = (
               unit='m'),
     ParamSpec('circle_min_points', 6, 'fewest endpoints for the circle model', 3, 10000),
     ParamSpec('gate_distance', 1.0, 'association gate d_max', 0.01, 10.0, unit='m'),
+    ParamSpec('gate_mahalanobis', 3.72,
+              'association gate on the innovation Mahalanobis norm of the centre (3.72: '
+              'chi-square 2 dof, 99.9 %; 0: off)', 0.0, 100.0),
     ParamSpec('confirm_hits', 3, 'updates before a track is published', 1, 100),
     ParamSpec('max_misses', 5, 'missed scans before a confirmed track is deleted', 0, 1000),
     ParamSpec('max_tracks', 128, 'simultaneous tracks; ids are in [0, max_tracks)', 1, 100000),
@@ -103,12 +106,14 @@ def pipeline_params(values):
                           values.circle_max_radius, values.circle_max_rms,
                           values.circle_min_points),
         tracker=TrackerParams(
-            values.gate_distance, values.confirm_hits, values.max_misses, values.max_tracks,
-            values.velocity_significance, values.min_semi_axis,
-            KalmanParams(values.jerk_noise_density, values.shape_noise_density,
-                         values.theta_noise_density, values.position_noise, values.axis_noise,
-                         values.theta_noise, values.initial_speed_std,
-                         values.initial_accel_std)))
+            gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
+            confirm_hits=values.confirm_hits, max_misses=values.max_misses,
+            max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,
+            min_semi_axis=values.min_semi_axis,
+            kalman=KalmanParams(
+                values.jerk_noise_density, values.shape_noise_density,
+                values.theta_noise_density, values.position_noise, values.axis_noise,
+                values.theta_noise, values.initial_speed_std, values.initial_accel_std)))
 
 
 def yaw_of(quaternion):

@@ -23,11 +23,15 @@ class CircleFit:
         [m].
     rms : float
         Root-mean-square radial residual of the points [m].
+    centre_covariance : numpy.ndarray, shape (2, 2)
+        Covariance of ``centre`` [m^2] (Gauss-Newton: residual variance times the centre block
+        of ``(J^T J)^-1``). It grows as the visible arc shortens, the geometry of a partial view.
     """
 
     centre: np.ndarray
     radius: float
     rms: float
+    centre_covariance: np.ndarray
 
 
 def fit_circle(points, iterations=3):
@@ -36,7 +40,7 @@ def fit_circle(points, iterations=3):
     Parameters
     ----------
     points : numpy.ndarray, shape (N, 2)
-        N >= 3 points [m].
+        N >= 4 points [m].
     iterations : int
         Gauss-Newton steps (the Kasa fit is biased towards small radii on short arcs).
 
@@ -45,7 +49,8 @@ def fit_circle(points, iterations=3):
     CircleFit or None
         None when the points are (nearly) collinear and no finite circle fits them.
     """
-    if len(points) < 3:
+    # Three points fit any circle exactly and leave no residual to estimate the noise from.
+    if len(points) < 4:
         return None
     mean = points.mean(axis=0)
     local = points - mean          # centring keeps the normal equations well conditioned
@@ -60,15 +65,23 @@ def fit_circle(points, iterations=3):
     if not radius_sq > 0.0:
         return None
     radius = np.sqrt(radius_sq)
-    for _ in range(iterations):
+    for iteration in range(iterations + 1):
         offsets = local - centre
         distances = np.hypot(offsets[:, 0], offsets[:, 1])
         if np.any(distances == 0.0):
             return None
+        residuals = distances - radius
         jacobian = np.column_stack([-offsets / distances[:, None], -np.ones(len(local))])
-        step = np.linalg.solve(jacobian.T @ jacobian, jacobian.T @ (radius - distances))
+        try:
+            inverse_information = np.linalg.inv(jacobian.T @ jacobian)
+        except np.linalg.LinAlgError:
+            return None
+        if iteration == iterations:
+            break
+        step = -inverse_information @ (jacobian.T @ residuals)
         centre = centre + step[:2]
         radius = radius + step[2]
-    distances = np.hypot(*(local - centre).T)
-    rms = float(np.sqrt(np.mean((distances - radius) ** 2)))
-    return CircleFit(centre + mean, float(radius), rms)
+    rms = float(np.sqrt(np.mean(residuals ** 2)))
+    residual_variance = residuals @ residuals / (len(points) - 3)
+    return CircleFit(centre + mean, float(radius), rms,
+                     residual_variance * inverse_information[:2, :2])

@@ -44,7 +44,9 @@ class KalmanParams:
     initial_accel_std : float
         Prior standard deviation of a new track's acceleration [m/s^2].
     occluded_noise_factor : float
-        Centre measurement noise is multiplied by this for partly hidden obstacles.
+        Centre measurement noise of a bounding ellipse is multiplied by this for partly hidden
+        obstacles, which also get a standard deviation of the major semi-axis along that axis
+        (a circle fit's own covariance already accounts for a partial view).
     """
 
     jerk_noise_density: float = 0.05
@@ -80,6 +82,31 @@ def transition_model(dt, params):
     transition.setflags(write=False)
     noise.setflags(write=False)
     return transition, noise
+
+
+def centre_noise(measurement, params):
+    """Return the covariance of a measurement's centre, shape (2, 2) [m^2].
+
+    ``position_noise`` (what no model explains: cell quantisation, non-round shapes) plus the
+    circle fit's covariance. The centre of a bounding ellipse of a partly hidden obstacle moves
+    with what is hidden, so its noise is multiplied by ``occluded_noise_factor`` and widened
+    along the major axis; a fitted circle's centre does not move (every visible rim point lies on
+    the same circle), so a partial view enters only through the fit's covariance.
+
+    Parameters
+    ----------
+    measurement : ~dlgp_cbf_ros.perception.measurement.Measurement
+    params : KalmanParams
+    """
+    noise = params.position_noise ** 2 * np.eye(2) + measurement.centre_covariance
+    if measurement.occluded and not measurement.round:
+        noise = noise * params.occluded_noise_factor ** 2
+        # What is hidden extends the visible outline along its major axis (the ends of a wall
+        # seen past a nearer object), so the centre is unknown by up to the semi-axis that way.
+        ellipse = measurement.ellipse
+        axis = np.array([math.cos(ellipse.theta), math.sin(ellipse.theta)])
+        noise = noise + ellipse.a ** 2 * np.outer(axis, axis)
+    return noise
 
 
 class EllipseKalmanFilter:
@@ -125,10 +152,8 @@ class EllipseKalmanFilter:
                         + wrap_half_turn(theta - theta_pred) ** 2 / p.theta_noise ** 2)
             a, b, theta = min(candidates, key=mismatch)
             delta = wrap_half_turn(theta - theta_pred)
-        noise = self.filter.R
-        if measurement.occluded:
-            noise = noise.copy()
-            noise[:2, :2] *= self.params.occluded_noise_factor ** 2
+        noise = self.filter.R.copy()
+        noise[:2, :2] = centre_noise(measurement, self.params)
         self.filter.update(np.array([ellipse.cx, ellipse.cy, a, b, theta_pred + delta]), R=noise)
         # Keep the internal angle bounded; a half-turn leaves the ellipse unchanged.
         self.filter.x[8] = wrap_half_turn(self.filter.x[8])
@@ -147,6 +172,11 @@ class EllipseKalmanFilter:
     def velocity_covariance(self):
         """Return the covariance of the velocity estimate, shape (2, 2) [m^2/s^2]."""
         return self.filter.P[2:4, 2:4].copy()
+
+    @property
+    def centre_covariance(self):
+        """Return the covariance of the centre estimate, shape (2, 2) [m^2]."""
+        return self.filter.P[0:2, 0:2].copy()
 
     @property
     def centre(self):

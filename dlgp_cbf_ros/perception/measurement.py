@@ -1,6 +1,6 @@
 """Per-cluster obstacle measurement: minimum bounding ellipse, or a circle for round obstacles."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,12 +44,17 @@ class Measurement:
     round : bool
         True if it is a fitted circle: its orientation carries no information.
     occluded : bool
-        True if a nearer object hides part of it: its centre is less reliable.
+        True if a nearer object hides part of it.
+    centre_covariance : numpy.ndarray, shape (2, 2)
+        Covariance of the centre from the circle fit [m^2] (zero for a bounding ellipse). The
+        filter adds it to its position noise: a short visible arc fixes the centre poorly along
+        the line of sight.
     """
 
     ellipse: Ellipse
     round: bool
     occluded: bool = False
+    centre_covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
 
 
 def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
@@ -88,5 +93,5 @@ def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
                 radius = max(circle.radius, float(reach), params.min_semi_axis)
                 ellipse = Ellipse(float(circle.centre[0]), float(circle.centre[1]),
                                   radius, radius, 0.0)
-                return Measurement(ellipse, True, occluded)
+                return Measurement(ellipse, True, occluded, circle.centre_covariance)
     return Measurement(min_bounding_ellipse(cell_centres, params.min_semi_axis), False, occluded)

@@ -1,8 +1,10 @@
 """Occlusion test: whether a cluster's silhouette is cut by a nearer object.
 
-The centre of a partly hidden obstacle moves as the robot's viewpoint changes how much of it is
-hidden, whatever the centre estimator. Such views are measured with a larger centre noise, so the
-filter does not turn the drift into a velocity.
+The centre of the bounding ellipse of a partly hidden obstacle moves as the robot's viewpoint
+changes how much of it is hidden. Such views are measured with a larger centre noise (see
+:func:`~dlgp_cbf_ros.perception.kalman.centre_noise`), so the filter does not turn the drift into
+a velocity. A fitted circle's centre does not move with the hidden part; its fit covariance
+accounts for the partial view instead.
 """
 
 import numpy as np

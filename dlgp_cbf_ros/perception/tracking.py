@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dlgp_cbf_ros.perception.kalman import EllipseKalmanFilter, KalmanParams
+from dlgp_cbf_ros.perception.kalman import centre_noise, EllipseKalmanFilter, KalmanParams
 
 
 @dataclass(frozen=True)
@@ -16,6 +16,12 @@ class TrackerParams:
     ----------
     gate_distance : float
         d_max: a measurement farther than this from a track's predicted centre is not its [m].
+    gate_mahalanobis : float
+        A measurement is not a track's either if its centre is farther than this from the
+        predicted centre in the metric of the innovation covariance (predicted centre covariance
+        plus the measurement's centre noise). 3.72 = sqrt of the 99.9 % quantile of chi-square
+        with 2 degrees of freedom; 0 disables the test. It keeps a track from jumping onto the
+        merged cluster of two nearby obstacles, a jump d_max alone allows.
     confirm_hits : int
         Updates before a track is confirmed (published as an obstacle with a velocity).
     max_misses : int
@@ -32,6 +38,7 @@ class TrackerParams:
     """
 
     gate_distance: float = 1.0
+    gate_mahalanobis: float = 3.72
     confirm_hits: int = 3
     max_misses: int = 5
     max_tracks: int = 128
@@ -124,14 +131,19 @@ class Tracker:
         if self.tracks and measurements:
             predicted = np.array([track.filter.centre for track in self.tracks])
             measured = np.array([[m.ellipse.cx, m.ellipse.cy] for m in measurements])
-            distance = np.hypot(*(predicted[:, None, :] - measured[None, :, :]).transpose(2, 0, 1))
+            offsets = measured[None, :, :] - predicted[:, None, :]
+            distance = np.hypot(offsets[..., 0], offsets[..., 1])
+            admissible = distance <= p.gate_distance
+            if p.gate_mahalanobis > 0.0:
+                mahalanobis_sq = self._mahalanobis_sq(offsets, measurements)
+                admissible &= mahalanobis_sq <= p.gate_mahalanobis ** 2
             # Gated pairs cost more than any admissible set of pairs, so they are chosen only
             # when nothing else is left, and are then rejected below.
-            cost = np.where(distance <= p.gate_distance, distance,
+            cost = np.where(admissible, distance,
                             p.gate_distance * (1 + len(measurements) + len(self.tracks)))
             rows, cols = linear_sum_assignment(cost)
             for row, col in zip(rows, cols):
-                if distance[row, col] <= p.gate_distance:
+                if admissible[row, col]:
                     track = self.tracks[row]
                     track.filter.update(measurements[col])
                     track.hits += 1
@@ -157,6 +169,14 @@ class Tracker:
                 self.tracks.append(track)
                 assigned[index] = track
         return assigned
+
+    def _mahalanobis_sq(self, offsets, measurements):
+        """Squared Mahalanobis norms (T, M) of the centre innovations ``offsets`` (T, M, 2)."""
+        predicted = np.array([track.filter.centre_covariance for track in self.tracks])
+        noise = np.array([centre_noise(m, self.params.kalman) for m in measurements])
+        innovation = predicted[:, None, :, :] + noise[None, :, :, :]
+        return np.einsum('tmi,tmi->tm', offsets,
+                         np.linalg.solve(innovation, offsets[..., None])[..., 0])
 
     def estimate(self, track):
         """Report a track, with its velocity zeroed when not significant (see params)."""
