@@ -98,7 +98,10 @@ def run_overrides(args, world):
         'sim_node': {'world': str(args.world), 'mode': args.mode, 'seed': args.seed,
                      'gui': args.gui,
                      # Every other node and the recorder subscribe to odom.
-                     'min_odom_subscribers': len(stack_nodes(args.method))},
+                     'min_odom_subscribers': len(stack_nodes(args.method)),
+                     # A lockstep timeout would change the episode: the launcher's stall
+                     # timeout, shorter, ends a stalled run before the simulator gives up.
+                     'lockstep_timeout': 2.0 * args.stall_timeout},
         'perception_node': {},
         'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf'},
         'controller_node': {
@@ -267,6 +270,7 @@ def write_outputs(args, world, recorder, wall_time):
 def main(argv=None):
     """Entry point of ``launch_all``; returns the process exit code."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    from rclpy.executors import ExternalShutdownException
     from dlgp_cbf_ros.sim.world import load_world
     try:
         world = load_world(args.world)
@@ -290,7 +294,9 @@ def main(argv=None):
             recorder = run_as_processes(args, files, holder, env)
         else:
             recorder = run_in_process(args, files, holder)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # rclpy's own SIGINT handler may shut the context down before Python raises
+        # KeyboardInterrupt: both mean the user interrupted the run.
         print('launch_all: interrupted, stack shut down', file=sys.stderr)
         return 130
     except LaunchError as error:
