@@ -258,7 +258,7 @@ def write_outputs(args, world, recorder, wall_time):
     """Write trajectory.csv, metrics.json and (unless disabled) the run's figures."""
     write_trajectory_csv(args.out / 'trajectory.csv', recorder.rows)
     metrics = compute_metrics(recorder.rows, recorder.episode, world.name, args.method,
-                              args.seed, wall_time)
+                              args.seed, wall_time, recorder.episode_time)
     metrics['lockstep_timeouts'] = recorder.lockstep_timeouts
     (args.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if not args.no_figures:

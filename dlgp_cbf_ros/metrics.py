@@ -5,7 +5,8 @@ Definitions (also in the README):
 - clearance: distance between the robot's footprint circle (radius of the world's robot model)
   and the nearest obstacle surface, ground truth from the simulator; negative = overlap.
 - centre distance: distance from the robot's centre to the nearest obstacle surface.
-- arrival time: sim time at which the simulator declared ``goal_reached`` (None otherwise).
+- arrival time: sim time at which the simulator declared ``goal_reached`` (None otherwise),
+  resolved to the simulator's 0.01 s substep (the trajectory rows are on the 0.1 s step grid).
 - speed variances: population variance of the robot's linear speed v [m/s] and angular speed
   w [rad/s], sampled once per control step from the start to the end of the episode.
 - path length: sum of the distances between consecutive robot positions.
@@ -34,7 +35,7 @@ def _column(rows, key):
     return np.array([np.nan if v is None or v == '' else float(v) for v in values])
 
 
-def compute_metrics(rows, episode, world, method, seed, wall_time_s):
+def compute_metrics(rows, episode, world, method, seed, wall_time_s, episode_time=None):
     """Summarise one episode.
 
     Parameters
@@ -49,6 +50,9 @@ def compute_metrics(rows, episode, world, method, seed, wall_time_s):
         Random seed of the run.
     wall_time_s : float
         Wall-clock duration of the run [s].
+    episode_time : float, optional
+        Sim time of the episode's end as reported by the simulator [s]; defaults to the time of
+        the last row.
 
     Returns
     -------
@@ -69,7 +73,8 @@ def compute_metrics(rows, episode, world, method, seed, wall_time_s):
         'seed': int(seed),
         'reached_goal': episode == 'goal_reached',
         'collided': bool(episode == 'collision' or np.nansum(collided_rows) > 0),
-        'arrival_time_s': float(time[-1]) if episode == 'goal_reached' else None,
+        'arrival_time_s': (float(time[-1] if episode_time is None else episode_time)
+                           if episode == 'goal_reached' else None),
         'min_clearance_m': float(np.nanmin(clearance)),
         'min_center_distance_m': float(np.nanmin(centre)),
         'linear_velocity_variance': float(np.nanvar(_column(rows, 'v'))),

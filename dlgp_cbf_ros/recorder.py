@@ -38,6 +38,7 @@ class EpisodeRecorder(Node):
         self.progress = progress
         self.rows = []
         self.episode = 'running'
+        self.episode_time = None
         self.lockstep_timeouts = 0
         self._odom_arrival = None
         self._started = time.monotonic()
@@ -72,6 +73,8 @@ class EpisodeRecorder(Node):
 
     def _on_episode(self, msg):
         self.episode = msg.message
+        # The simulator resolves the end of an episode to its 0.01 s substep.
+        self.episode_time = _number(read_status(msg).get('time'))
 
     def _pending_row(self, key):
         # The command for step k is computed after state k was published: fill the newest row.

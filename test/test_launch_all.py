@@ -69,7 +69,8 @@ def test_each_method_reaches_the_goal_without_collision(runs, method):
 def test_metrics_agree_with_the_trajectory_csv(runs, method):
     metrics = json.loads((runs[method] / 'metrics.json').read_text())
     rows = read_trajectory_csv(runs[method] / 'trajectory.csv')
-    assert metrics['arrival_time_s'] == pytest.approx(rows[-1]['time'])
+    # The simulator resolves arrival to its substep, inside the last 0.1 s step of the CSV.
+    assert rows[-1]['time'] - 0.1 < metrics['arrival_time_s'] <= rows[-1]['time'] + 1e-9
     world = load_world(SHORT_WORLD)
     footprint = MODELS[world.robot.model].footprint_radius
     recomputed = min(world.surface_distances(np.array([r['x'], r['y']]), r['time']).min()

@@ -34,6 +34,13 @@ def test_metrics_follow_their_definitions():
     assert metrics['wall_time_s'] == 12.5
 
 
+def test_arrival_time_is_the_simulators_episode_time_when_given():
+    metrics = compute_metrics(_rows(), 'goal_reached', 'w', 'dlgp_cbf', 0, 1.0,
+                              episode_time=0.97)
+    assert metrics['arrival_time_s'] == pytest.approx(0.97)
+    assert metrics['sim_time_s'] == pytest.approx(1.0)
+
+
 def test_collision_and_time_limit_have_no_arrival_time():
     rows = _rows()
     rows[5]['collided'] = 1.0
