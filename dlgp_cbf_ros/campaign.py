@@ -62,8 +62,15 @@ def expand_worlds(specs, out_dir):
     return paths
 
 
-def run_job(job):
-    """Run one episode with ``launch_all`` and return its metrics (or the failure)."""
+def run_job(job, resume=False):
+    """Run one episode with ``launch_all`` and return its metrics (or the failure).
+
+    With ``resume``, a run whose ``metrics.json`` already exists in ``job.out`` is not run again
+    (lockstep runs are deterministic, so the stored result is the one a rerun would give).
+    """
+    stored = Path(job.out) / 'metrics.json'
+    if resume and stored.is_file():
+        return {'job': asdict(job), 'metrics': json.loads(stored.read_text())}
     command = [sys.executable, '-m', 'dlgp_cbf_ros.launch_all', '--world', job.world,
                '--method', job.method, '--seed', str(job.seed), '--out', job.out,
                '--quiet', '--no-figures']
@@ -83,9 +90,9 @@ def progress_bar(done, total, width=24):
     return f'[{"#" * filled}{"." * (width - filled)}] {done:>{len(str(total))}}/{total}'
 
 
-def run_campaign(jobs, executor, report=print):
+def run_campaign(jobs, executor, report=print, resume=False):
     """Submit every job to ``executor`` and collect the results as they complete."""
-    futures = [executor.submit(run_job, job) for job in jobs]
+    futures = [executor.submit(run_job, job, resume) for job in jobs]
     results = []
     for done, future in enumerate(as_completed(futures), start=1):
         result = future.result()
@@ -162,6 +169,8 @@ def parse_args(argv):
     parser.add_argument('--seed', type=int, default=0, help='simulator seed of every run')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--out', type=Path, default=Path('results/campaign'))
+    parser.add_argument('--resume', action='store_true',
+                        help='reuse the runs of an interrupted campaign in the same --out')
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error('--workers must be at least 1')
@@ -183,7 +192,8 @@ def main(argv=None):
           f'{args.workers} workers', flush=True)
     executor = ThreadPoolExecutor(max_workers=args.workers)
     try:
-        results = run_campaign(jobs, executor, report=lambda line: print(line, flush=True))
+        results = run_campaign(jobs, executor, report=lambda line: print(line, flush=True),
+                               resume=args.resume)
     except KeyboardInterrupt:
         # Runs already started get the terminal's SIGINT themselves; queued ones are dropped.
         executor.shutdown(wait=False, cancel_futures=True)

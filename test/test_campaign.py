@@ -71,9 +71,8 @@ def test_summary_counts_success_collision_and_failed_runs():
 
 
 def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
-    monkeypatch.setattr(campaign, 'run_job', lambda job: {'job': {'world': job.world,
-                                                                  'method': job.method},
-                                                          'error': 'skipped'})
+    monkeypatch.setattr(campaign, 'run_job', lambda job, resume: {
+        'job': {'world': job.world, 'method': job.method}, 'error': 'skipped'})
     jobs = [campaign.Job(f'w{i}.yaml', 'gp_cbf', 0, '') for i in range(3)]
     lines = []
     with ThreadPoolExecutor(max_workers=2) as executor:
@@ -81,3 +80,10 @@ def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
     assert len(results) == 3
     assert lines[-1].startswith(campaign.progress_bar(3, 3))
     assert campaign.progress_bar(1, 4, width=8) == '[##......] 1/4'
+
+
+def test_resume_reuses_a_stored_run_instead_of_running_it(tmp_path, monkeypatch):
+    (tmp_path / 'metrics.json').write_text('{"reached_goal": true}')
+    monkeypatch.setattr(campaign.subprocess, 'run', lambda *a, **k: pytest.fail('ran again'))
+    job = campaign.Job('w.yaml', 'gp_cbf', 0, str(tmp_path))
+    assert campaign.run_job(job, resume=True)['metrics'] == {'reached_goal': True}

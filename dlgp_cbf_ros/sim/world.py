@@ -1,6 +1,6 @@
 """World files: schema, validation and the analytic motion and geometry of obstacles.
 
-A world is a YAML mapping (schema in docs/simulator.md). Loading validates every field and rejects
+A world is a YAML mapping (schema: README, Simulator). Loading validates every field and rejects
 unknown keys, raising ``ValueError`` that names the source file and the field. Obstacle motion is
 analytic (static, constant velocity, or a waypoint polyline at constant speed), so poses,
 velocities and ground-truth distances are available at any time without running the simulator.
@@ -8,6 +8,7 @@ velocities and ground-truth distances are available at any time without running 
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +100,7 @@ class Obstacle:
     speed: float = 0.0
     loop: bool = False
 
-    @property
+    @cached_property
     def motion(self):
         """``static``, ``velocity`` or ``waypoints``."""
         if len(self.waypoints):
@@ -133,18 +134,22 @@ class Obstacle:
             return self._along_path(t)[1]
         return self.velocity.copy()
 
-    def _along_path(self, t):
-        """Return (position, velocity) after travelling ``speed * t`` along the waypoints."""
+    @cached_property
+    def _path(self):
+        """Waypoint polyline as (vertices, segments, lengths, cumulative ends, total length)."""
         vertices = np.vstack([self.waypoints, self.waypoints[:1]]) if self.loop else self.waypoints
         segments = np.diff(vertices, axis=0)
         lengths = np.hypot(segments[:, 0], segments[:, 1])
-        total = float(lengths.sum())
+        return vertices, segments, lengths, np.cumsum(lengths), float(lengths.sum())
+
+    def _along_path(self, t):
+        """Return (position, velocity) after travelling ``speed * t`` along the waypoints."""
+        vertices, segments, lengths, ends, total = self._path
         travelled = self.speed * max(t, 0.0)
         if self.loop:
             travelled = math.fmod(travelled, total)
         elif travelled >= total:
             return vertices[-1].copy(), np.zeros(2)
-        ends = np.cumsum(lengths)
         index = min(int(np.searchsorted(ends, travelled, side='right')), len(lengths) - 1)
         into = travelled - (ends[index] - lengths[index])
         direction = segments[index] / lengths[index]
@@ -237,16 +242,20 @@ class World:
         """Scan period = simulation step period [s]."""
         return 1.0 / self.sensor.rate_hz
 
-    def snapshot(self, t):
-        """Return the obstacle geometry at time ``t`` [s] as an :class:`ObstacleSnapshot`."""
+    @cached_property
+    def _fixed_geometry(self):
+        # Shape arrays never change; the simulator asks for a snapshot at every substep.
         count = len(self.obstacles)
-        return ObstacleSnapshot(
+        return dict(
             is_box=np.array([o.shape == 'box' for o in self.obstacles], dtype=bool),
-            centers=self.obstacle_poses(t)[:, :2],
             yaws=np.array([o.yaw for o in self.obstacles], dtype=float),
             half_extents=np.array([(0.5 * o.size[0], 0.5 * o.size[1]) for o in self.obstacles],
                                   dtype=float).reshape(count, 2),
             heights=np.array([o.height for o in self.obstacles], dtype=float))
+
+    def snapshot(self, t):
+        """Return the obstacle geometry at time ``t`` [s] as an :class:`ObstacleSnapshot`."""
+        return ObstacleSnapshot(centers=self.obstacle_poses(t)[:, :2], **self._fixed_geometry)
 
     def obstacle_poses(self, t):
         """Obstacle poses at time ``t`` [s]: shape (M, 3), columns x [m], y [m], yaw [rad]."""
