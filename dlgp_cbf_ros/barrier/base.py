@@ -12,6 +12,8 @@ import numpy as np
 from scipy.linalg import lapack
 from scipy.spatial.distance import cdist
 
+from dlgp_cbf_ros.validation import finite_array
+
 
 class BarrierStatus(str, enum.Enum):
     """How trustworthy one evaluation is.
@@ -104,19 +106,8 @@ def validate_points(points, name='points'):
 
 
 def validate_position(position):
-    """Return ``position`` as a finite float64 array of shape (2,).
-
-    Raises
-    ------
-    ValueError
-        If the shape is not (2,) or an entry is NaN or infinite.
-    """
-    array = np.asarray(position, dtype=float)
-    if array.shape != (2,):
-        raise ValueError(f'position must have shape (2,), got {array.shape}')
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'position contains NaN or infinite values: {array}')
-    return array
+    """Return ``position`` as a finite float64 array of shape (2,) [m] (ValueError otherwise)."""
+    return finite_array(position, (2,), 'position')
 
 
 def squared_distances(queries, points):

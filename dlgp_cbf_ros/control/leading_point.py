@@ -13,7 +13,9 @@ import math
 
 import numpy as np
 
-# docs/interfaces.md: a constraint evaluated farther than this from our own leading point was
+from dlgp_cbf_ros.validation import finite_array
+
+# README, Design: a constraint evaluated farther than this from our own leading point was
 # computed for another pose or another L and must not be used.
 EVALUATION_POINT_TOLERANCE = 1e-6
 
@@ -31,12 +33,7 @@ def validate_pose(pose):
     ValueError
         If the shape is wrong or a component is NaN or infinite.
     """
-    pose = np.asarray(pose, dtype=float)
-    if pose.shape != (3,):
-        raise ValueError(f'pose must have shape (3,), got {pose.shape}')
-    if not np.all(np.isfinite(pose)):
-        raise ValueError(f'pose must be finite, got {pose.tolist()}')
-    return pose
+    return finite_array(pose, (3,), 'pose')
 
 
 def validate_distance(distance):

@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
+from dlgp_cbf_ros.validation import finite_array
 
 SENSOR_DEFAULTS = {
     # VLP-16 at 10 Hz: 0.2 deg azimuth steps, driver range 0.9-100 m, Gazebo's 0.008 m noise.
@@ -196,7 +197,7 @@ class ObstacleSnapshot:
         Negative inside an obstacle. Obstacles are prisms standing on the floor, so the 2-D
         distance is the distance to the robot's footprint centre line.
         """
-        point = _finite_array(point_xy, (2,), 'point_xy')
+        point = finite_array(point_xy, (2,), 'point_xy')
         offsets = point - self.centers
         cos_yaw, sin_yaw = np.cos(self.yaws), np.sin(self.yaws)
         local = np.stack([cos_yaw * offsets[:, 0] + sin_yaw * offsets[:, 1],
@@ -472,12 +473,3 @@ class _Checker:
         if len(values) != length:
             self.fail(where, f'must have {length} numbers (got {len(values)})')
         return [self.number(v, f'{where}[{i}]') for i, v in enumerate(values)]
-
-
-def _finite_array(values, shape, name):
-    array = np.asarray(values, dtype=float)
-    if array.shape != shape:
-        raise ValueError(f'{name} must have shape {shape}, got {array.shape}')
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'{name} must be finite, got {array}')
-    return array
