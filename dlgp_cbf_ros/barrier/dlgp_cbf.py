@@ -4,7 +4,7 @@ h(p, D) = -c_s log mu(p, D) - d_shift,  mu = k~(p)^T a,  a = (K + nugget I)^-1 1
 
 with the SE kernel k(p, q) = exp(-|p - q|^2 / (2 l^2)) and labels Y = 1.
 
-Numerics (see docs/barrier.md for the measurements behind each choice):
+Numerics (see the README's Barrier section for the measurements behind each choice):
 
 * One guarded Cholesky factorisation per :meth:`DLGPCBF.fit`; every quantity an evaluation
   needs that depends only on the data is precomputed there.
@@ -226,7 +226,9 @@ class DLGPCBF:
             return BarrierValue(np.full(count, np.inf), np.zeros((count, 2)), np.zeros(count),
                                 BarrierStatus.NO_CONSTRAINT)
         inv_l2 = 1.0 / self.length_scale ** 2
-        scaled = squared_distances(positions, self._points) * (0.5 * inv_l2)
+        # Offsets d_i - p, shape (M, N, 2); broadcasting is cheaper than cdist for one query.
+        offsets = self._points[None, :, :] - positions[:, None, :]
+        scaled = np.einsum('mnk,mnk->mn', offsets, offsets) * (0.5 * inv_l2)
         nearest = scaled.min(axis=1)
         # Kernel values relative to the nearest point: mu = exp(-nearest) * weighted_sum.
         relative_kernel = np.exp(nearest[:, None] - scaled)
@@ -236,15 +238,12 @@ class DLGPCBF:
         # Undefined rows (weights='paper' only) get a dummy divisor and are set to NaN below.
         divisor = np.where(defined, weighted_sum, 1.0)
         h = -self.c_s * (np.log(divisor) - nearest) - self.d_shift
-        # grad mu / mu = sum_i a_i k_i (d_i - p) / (l^2 mu).
-        grad_mu_over_mu = (weighted @ self._points - weighted_sum[:, None] * positions) * (
-            inv_l2 / divisor[:, None])
-        grad = -self.c_s * grad_mu_over_mu
+        # grad h = -c_s grad mu / mu = -c_s sum_i a_i k_i (d_i - p) / (l^2 mu).
+        grad = np.einsum('mn,mnk->mk', weighted, offsets) * (
+            -self.c_s * inv_l2 / divisor[:, None])
         # sum_r dmu/dd_r . v_r / mu = [p . sum_r w_r v_r - sum_r w_r d_r . v_r + k~^T K^-1 z]
         # / (l^2 mu), all terms scaled by the same exp(-nearest).
-        weighted_velocities = weighted @ self._velocities
-        dmu_dt = (positions[:, 0] * weighted_velocities[:, 0]
-                  + positions[:, 1] * weighted_velocities[:, 1]
+        dmu_dt = (np.einsum('mk,mk->m', positions, weighted @ self._velocities)
                   - weighted @ self._point_dot_velocity
                   + relative_kernel @ self._motion_weights)
         dh_dt = -self.c_s * inv_l2 * dmu_dt / divisor
