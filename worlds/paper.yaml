@@ -1,7 +1,7 @@
 # The paper's experiment (Sec. V-A): a TurtleBot3 with a VLP-16 drives from (-8, 3) to (10, -2)
 # among black static circles and coloured dynamic circles of different speeds crossing the straight
 # path. The paper gives no obstacle positions or speeds; this layout follows one written rule (see
-# docs/simulator.md) and was not tuned to any method's results:
+# the README's Simulator section) and was not tuned to any method's results:
 #   - the path is the straight segment start -> goal (18.68 m, direction u, left normal n);
 #   - static circles sit on the path or up to 0.9 m beside it, at 15-92 % of its length;
 #   - each dynamic circle crosses the path at a point, timed so that a robot driving straight at

@@ -32,7 +32,7 @@ import numpy as np
 from .cbf_qp import FALLBACK, SOLVED
 from .leading_point import validate_pose
 
-# Ellipse columns of the tracked_obstacles message (docs/interfaces.md).
+# Ellipse columns of the tracked_obstacles message (the README's Design section).
 TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay')
 # Unused slots hold a unit circle this far from the robot [m]: its barrier is about this large
 # and moves by at most a few metres over the horizon, so h_{k+1} >= (1 - gamma) h_k holds.

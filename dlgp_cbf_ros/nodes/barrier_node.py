@@ -3,7 +3,7 @@
 Thin ROS wrapper around :mod:`dlgp_cbf_ros.barrier`. It converts messages, applies the explicit
 training-set selection (:mod:`dlgp_cbf_ros.barrier.sampling`), refits once per new
 ``obstacle_cells`` message and evaluates h, grad h and dh/dt at p + L [cos th, sin th]. The
-``barrier/constraint`` layout, the stamps and the pairing rules are those of docs/interfaces.md.
+``barrier/constraint`` layout, the stamps and the pairing rules are those of README, Design.
 """
 
 import math
@@ -40,7 +40,7 @@ PARAMETERS = (
     ParamSpec('c_s', 1.0, 'DLGP-CBF scaling factor c_s', 1e-6, 1e6),
     ParamSpec('d_shift', 0.1, 'DLGP-CBF safety margin adjustment d_shift', -10.0, 10.0),
     ParamSpec('nugget', 1e-4, 'DLGP-CBF term added to the diagonal of K (moves the safe set: '
-              'see docs/barrier.md)', 0.0, 1.0),
+              'see the README, Barrier)', 0.0, 1.0),
     ParamSpec('weights', 'positive', 'DLGP-CBF weights: positive (pruned so that mu > 0 '
               'everywhere) or paper (literal; h undefined where mu <= 0)',
               choices=('positive', 'paper')),

@@ -355,7 +355,7 @@ class ControllerNode(Node):
             'u_y': 0.0, 'deviation': nan, 'status': STOPPED, 'reason': reason}, start)
 
     def publish(self, stamp, v, w, level, values, start):
-        """Publish cmd_vel and controller/status (keys of docs/interfaces.md)."""
+        """Publish cmd_vel and controller/status (keys of the README's Design section)."""
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
         self.armed = True
         self.counters['commands'] += 1

@@ -2,7 +2,8 @@
 
 Subscribes ``scan`` (sensor-data QoS) and ``odom``; for every scan paired with a robot pose at its
 stamp publishes ``obstacle_grid``, ``obstacle_cells``, ``tracked_obstacles``,
-``tracked_obstacles/markers`` and ``diagnostics`` (see docs/interfaces.md and docs/perception.md).
+``tracked_obstacles/markers`` and ``diagnostics`` (layouts: the README's Design and Perception
+sections).
 A scan without a trustworthy pose is dropped (and reported on ``diagnostics``): nothing is
 published for it.
 """
