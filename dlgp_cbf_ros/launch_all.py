@@ -33,6 +33,7 @@ from dlgp_cbf_ros.resources import config_path, world_path
 METHODS = ('dlgp_cbf', 'gp_cbf', 'mpc_dcbf')
 BARRIER_OF_METHOD = {'dlgp_cbf': 'dlgp_cbf', 'gp_cbf': 'gp_cbf', 'mpc_dcbf': None}
 EPISODE_ENDS = ('goal_reached', 'collision', 'time_limit')
+CHAIN_SETTLE_S = 0.5
 
 
 class LaunchError(Exception):
@@ -236,6 +237,11 @@ def run_as_processes(args, files, recorder_holder, env):
             for name in stack_nodes(args.method)[1:]:
                 start(name)
             wait_for_chain(executor, recorder, args.method, args.stall_timeout)
+            # Discovery seen here runs a little ahead of the matching inside the other
+            # processes; the simulator then waits for its own matched endpoints.
+            settle_until = time.monotonic() + CHAIN_SETTLE_S
+            while time.monotonic() < settle_until:
+                executor.spin_once(timeout_sec=0.05)
             start('sim_node')
             spin_episode(executor, recorder, args.stall_timeout, children)
         return recorder

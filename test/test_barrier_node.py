@@ -14,8 +14,8 @@ from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
 from dlgp_cbf_ros.barrier.sampling import downsample, gp_cbf_samples
 from dlgp_cbf_ros.resources import config_path
 from dlgp_cbf_ros.nodes.barrier_node import BarrierNode, PARAMETERS
-from dlgp_cbf_ros.nodes.common import (MAP_QOS, RELIABLE_QOS, make_cloud, read_cloud, sec_to_stamp,
-                                       stamp_key)
+from dlgp_cbf_ros.nodes.common import (MAP_QOS, make_cloud, read_cloud, RELIABLE_QOS,
+                                       sec_to_stamp, STAGE_QOS, stamp_key)
 
 CELLS = np.array([[1.0, 0.5], [1.05, 0.5], [1.1, 0.55], [-0.5, 1.5]])
 VELOCITIES = np.array([[0.1, 0.0], [0.1, 0.0], [0.0, -0.2], [0.0, 0.0]])
@@ -52,7 +52,7 @@ def harness(ros_context, executor, make_node):
         received = []
         peer.create_subscription(PointCloud2, 'barrier/constraint', received.append,
                                  RELIABLE_QOS)
-        cells_pub = peer.create_publisher(PointCloud2, 'obstacle_cells', RELIABLE_QOS)
+        cells_pub = peer.create_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
         odom_pub = peer.create_publisher(Odometry, 'odom', 10)
         return node, peer, received, cells_pub, odom_pub
     return build

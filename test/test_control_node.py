@@ -13,8 +13,8 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.control.leading_point import leading_point
-from dlgp_cbf_ros.nodes.common import (RELIABLE_QOS, make_cloud, read_status, sec_to_stamp,
-                                       stamp_key)
+from dlgp_cbf_ros.nodes.common import (make_cloud, read_status, RELIABLE_QOS, sec_to_stamp,
+                                       STAGE_QOS, stamp_key)
 from dlgp_cbf_ros.nodes.controller_node import ControllerNode
 
 L = 0.1
@@ -39,7 +39,7 @@ class Harness:
         self.clock = self.io.create_publisher(Clock, 'clock', 10)
         self.odom = self.io.create_publisher(Odometry, 'odom', 10)
         self.constraint = self.io.create_publisher(PointCloud2, 'barrier/constraint',
-                                                   RELIABLE_QOS)
+                                                   STAGE_QOS)
         self.cmd_in = self.io.create_publisher(Twist, 'cmd_vel_in', RELIABLE_QOS)
         self.commands, self.statuses = [], []
         self.io.create_subscription(TwistStamped, 'cmd_vel', self.commands.append, RELIABLE_QOS)
@@ -194,7 +194,7 @@ def test_mpc_method_pairs_odometry_with_tracked_obstacles_of_the_same_stamp(
     executor.add_node(node)
     io = make_node('controller_mpc_io')
     odom = io.create_publisher(Odometry, 'odom', 10)
-    tracks = io.create_publisher(PointCloud2, 'tracked_obstacles', RELIABLE_QOS)
+    tracks = io.create_publisher(PointCloud2, 'tracked_obstacles', STAGE_QOS)
     commands = []
     io.create_subscription(TwistStamped, 'cmd_vel', commands.append, RELIABLE_QOS)
     assert spin(executor, lambda: odom.get_subscription_count() > 0

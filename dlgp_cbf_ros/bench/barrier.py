@@ -85,11 +85,18 @@ def run(sizes, repeats, reference_budget):
     for count in sizes:
         points, velocities, query = scene(count)
 
+        barriers = {weights: DLGPCBF(LENGTH_SCALE, C_S, D_SHIFT, NUGGET, weights=weights)
+                    for weights in ('paper', 'positive')}
+
         def fast(weights):
-            cbf = DLGPCBF(LENGTH_SCALE, C_S, D_SHIFT, NUGGET, weights=weights)
+            # What the node does per new scan: one fit, then an evaluation (construction is
+            # once per node and not timed).
+            cbf = barriers[weights]
             cbf.fit(points, velocities)
             return cbf, cbf.evaluate(query)
 
+        fast('paper')
+        fast('positive')
         paper_time = median_seconds(lambda: fast('paper'), repeats)
         positive_time = median_seconds(lambda: fast('positive'), repeats)
         kept = fast('positive')[0].fit_status.n_used

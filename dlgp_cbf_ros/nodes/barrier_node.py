@@ -18,7 +18,7 @@ from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES, downsample, gp_cbf_samples
-from dlgp_cbf_ros.nodes.common import (MAP_QOS, RELIABLE_QOS, SENSOR_SUB_QOS, ParamSpec,
+from dlgp_cbf_ros.nodes.common import (MAP_QOS, sensor_qos, ParamSpec, STAGE_QOS,
                                        declare_parameters, make_cloud, make_status, read_cloud,
                                        run_node, stamp_key, stamp_to_sec)
 
@@ -102,14 +102,14 @@ class BarrierNode(Node):
         self._pending_odom = {}
         self._latest_cells = None
         self._fitted_cells = None
-        self.constraint_pub = self.create_publisher(PointCloud2, 'barrier/constraint',
-                                                    RELIABLE_QOS)
+        self.constraint_pub = self.create_publisher(PointCloud2, 'barrier/constraint', STAGE_QOS)
         self.field_pub = (self.create_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
                           if self.params.publish_field else None)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics',
                                                      QoSProfile(depth=10))
-        self.create_subscription(PointCloud2, 'obstacle_cells', self.on_cells, RELIABLE_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_SUB_QOS)
+        self.create_subscription(PointCloud2, 'obstacle_cells', self.on_cells, STAGE_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odom,
+                                 sensor_qos(self.params.sync_mode))
 
     # --- input -------------------------------------------------------------------------------
 

@@ -23,7 +23,7 @@ from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_uni
                                                 leading_point)
 from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS
 from dlgp_cbf_ros.control.nominal import GoToGoal
-from dlgp_cbf_ros.nodes.common import (ParamSpec, RELIABLE_QOS, SENSOR_SUB_QOS,
+from dlgp_cbf_ros.nodes.common import (ParamSpec, RELIABLE_QOS, sensor_qos, STAGE_QOS,
                                        declare_parameters, make_status, make_twist, read_cloud,
                                        read_twist, run_node, stamp_key, twist_type)
 
@@ -166,9 +166,9 @@ class ControllerNode(Node):
         self.status_publisher = self.create_publisher(DiagnosticStatus, 'controller/status',
                                                       RELIABLE_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(Odometry, 'odom', self.on_odometry, SENSOR_SUB_QOS)
+        self.create_subscription(Odometry, 'odom', self.on_odometry, sensor_qos(p.sync_mode))
         obstacle_topic = 'tracked_obstacles' if self.is_mpc else 'barrier/constraint'
-        self.create_subscription(PointCloud2, obstacle_topic, self.on_obstacles, RELIABLE_QOS)
+        self.create_subscription(PointCloud2, obstacle_topic, self.on_obstacles, STAGE_QOS)
         if p.mode == 'filter':
             self.create_subscription(twist_type(p.stamped_cmd_in), 'cmd_vel_in',
                                      self.on_cmd_in, RELIABLE_QOS)

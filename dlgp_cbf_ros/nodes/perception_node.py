@@ -24,7 +24,7 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from dlgp_cbf_ros.nodes.common import (declare_parameters, make_cloud, make_status, MAP_QOS,
-                                       ParamSpec, RELIABLE_QOS, run_node, SENSOR_SUB_QOS,
+                                       ParamSpec, RELIABLE_QOS, run_node, sensor_qos, STAGE_QOS,
                                        stamp_to_sec)
 from dlgp_cbf_ros.perception.kalman import KalmanParams
 from dlgp_cbf_ros.perception.measurement import ShapeParams
@@ -195,13 +195,14 @@ class PerceptionNode(Node):
         self.pending = deque()
         self.last_scan_stamp = None
         self.grid_pub = self.create_publisher(OccupancyGrid, 'obstacle_grid', MAP_QOS)
-        self.cells_pub = self.create_publisher(PointCloud2, 'obstacle_cells', RELIABLE_QOS)
-        self.tracks_pub = self.create_publisher(PointCloud2, 'tracked_obstacles', RELIABLE_QOS)
+        self.cells_pub = self.create_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
+        self.tracks_pub = self.create_publisher(PointCloud2, 'tracked_obstacles', STAGE_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, 'tracked_obstacles/markers',
                                                  RELIABLE_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(LaserScan, 'scan', self.on_scan, SENSOR_SUB_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odom, SENSOR_SUB_QOS)
+        self.create_subscription(LaserScan, 'scan', self.on_scan,
+                                 sensor_qos(self.values.sync_mode))
+        self.create_subscription(Odometry, 'odom', self.on_odom, sensor_qos(self.values.sync_mode))
         # Steady clock: waiting for odometry must expire even when sim time stands still.
         self.create_timer(self.values.odom_timeout / 2.0, self.process_pending,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

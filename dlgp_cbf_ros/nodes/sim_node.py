@@ -100,8 +100,8 @@ class SimNode(Node):
         self._episode_pub = self.create_publisher(DiagnosticStatus, 'sim/episode', LATCHED_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics',
                                                       QoSProfile(depth=10))
-        self.create_subscription(twist_type(self.params.stamped_cmd), 'cmd_vel', self._on_command,
-                                 RELIABLE_QOS)
+        self._cmd_sub = self.create_subscription(
+            twist_type(self.params.stamped_cmd), 'cmd_vel', self._on_command, RELIABLE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = (POLL_PERIOD if self.lockstep
                   else self.sim.period / self.params.realtime_factor)
@@ -146,7 +146,9 @@ class SimNode(Node):
             self._advance(self._command)
 
     def _stack_connected(self):
-        return (self.count_publishers('cmd_vel') > 0
+        # Matched endpoints, not merely discovered ones: a command sent before our reader
+        # matched its writer would be lost and the first lockstep step would never be answered.
+        return (self._cmd_sub.get_publisher_count() > 0
                 and self._scan_pub.get_subscription_count() > 0
                 and self._odom_pub.get_subscription_count() >= self.params.min_odom_subscribers)
 
