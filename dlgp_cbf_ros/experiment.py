@@ -78,8 +78,8 @@ def format_table(results):
     """Markdown table: the paper's row and ours for each method, plus outcome and compute."""
     lines = [
         '| method | source | min. dist. (m) | arrival (s) | lin. var. | ang. var. | '
-        'reached | collided | min. centre dist. (m) | step compute (ms) |',
-        '|---|---|---|---|---|---|---|---|---|---|']
+        'reached | collided | min. centre dist. (m) | step compute (ms) | x real time |',
+        '|---|---|---|---|---|---|---|---|---|---|---|']
     for method in METHODS:
         if method not in results:
             continue
@@ -87,14 +87,15 @@ def format_table(results):
         ours = results[method]
         label = METHOD_LABELS[method]
         lines.append(f'| {label} | paper | {paper[0]:.3f} | {paper[1]:.3f} | {paper[2]:.3f} | '
-                     f'{paper[3]:.3f} | yes | no | - | - |')
+                     f'{paper[3]:.3f} | yes | no | - | - | - |')
         lines.append(
             f'| {label} | measured | {_fmt(ours["min_clearance_m"])} | '
             f'{_fmt(ours["arrival_time_s"])} | {_fmt(ours["linear_velocity_variance"])} | '
             f'{_fmt(ours["angular_velocity_variance"])} | '
             f'{"yes" if ours["reached_goal"] else "no"} | '
             f'{"yes" if ours["collided"] else "no"} | {_fmt(ours["min_center_distance_m"])} | '
-            f'{_fmt(ours["mean_step_compute_ms"], 1)} |')
+            f'{_fmt(ours["mean_step_compute_ms"], 1)} | '
+            f'{_fmt(ours.get("real_time_factor"), 1)} |')
     return '\n'.join(lines)
 
 

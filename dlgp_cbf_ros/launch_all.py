@@ -266,6 +266,11 @@ def write_outputs(args, world, recorder, wall_time):
     metrics = compute_metrics(recorder.rows, recorder.episode, world.name, args.method,
                               args.seed, wall_time, recorder.episode_time)
     metrics['lockstep_timeouts'] = recorder.lockstep_timeouts
+    # Speed of the episode loop itself: node start-up and imports are not part of it.
+    episode_wall = recorder.episode_wall_time
+    metrics['real_time_factor'] = (
+        (recorder.rows[-1]['time'] - recorder.rows[0]['time']) / episode_wall
+        if episode_wall else None)
     (args.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     if not args.no_figures:
         from dlgp_cbf_ros.figures.runs import draw_run_figures

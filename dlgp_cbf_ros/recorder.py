@@ -39,6 +39,7 @@ class EpisodeRecorder(Node):
         self.rows = []
         self.episode = 'running'
         self.episode_time = None
+        self.state_wall_times = []
         self.lockstep_timeouts = 0
         self._odom_arrival = None
         self._started = time.monotonic()
@@ -52,6 +53,13 @@ class EpisodeRecorder(Node):
                                  self._on_command, RELIABLE_QOS)
 
     @property
+    def episode_wall_time(self):
+        """Wall time between the first and the last simulator step [s] (start-up excluded)."""
+        if len(self.state_wall_times) < 2:
+            return None
+        return self.state_wall_times[-1] - self.state_wall_times[0]
+
+    @property
     def finished(self):
         """Whether the simulator declared the episode over."""
         return self.episode in ('goal_reached', 'collision', 'time_limit')
@@ -63,6 +71,7 @@ class EpisodeRecorder(Node):
                     'status': None, 'step_compute_ms': None})
         self.lockstep_timeouts = int(_number(values.get('lockstep_timeouts')) or 0)
         self.rows.append(row)
+        self.state_wall_times.append(time.monotonic())
         if self.progress and row['time'] is not None and row['time'] >= self._next_progress:
             self._next_progress = row['time'] + PROGRESS_PERIOD_S
             elapsed = time.monotonic() - self._started

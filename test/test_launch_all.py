@@ -61,6 +61,7 @@ def test_each_method_reaches_the_goal_without_collision(runs, method):
     assert metrics['reached_goal'], metrics
     assert not metrics['collided'], metrics
     assert metrics['min_clearance_m'] > 0.0
+    assert metrics['real_time_factor'] > 0.0
     for figure in ('trajectories.png', 'distance_dhdt.png'):
         assert (runs[method] / figure).stat().st_size > 10_000
 
