@@ -20,6 +20,8 @@ from dlgp_cbf_ros.sim.world import load_world
 REPO = Path(__file__).resolve().parent.parent
 SHORT_WORLD = REPO / 'worlds' / 'one_static.yaml'
 CROSSING_WORLD = REPO / 'worlds' / 'one_crossing.yaml'
+# Metrics that measure this machine rather than the episode.
+TIMING_KEYS = {'wall_time_s', 'mean_step_compute_ms', 'real_time_factor'}
 
 
 def launch(*arguments, timeout=300):
@@ -92,9 +94,8 @@ def test_same_seed_gives_the_same_episode(tmp_path):
                         '--out', str(out), '--quiet', '--no-figures')
         assert result.returncode == 0, result.stderr[-3000:]
     first, second = (json.loads((out / 'metrics.json').read_text()) for out in outputs)
-    timing = {'wall_time_s', 'mean_step_compute_ms'}
-    assert {k: v for k, v in first.items() if k not in timing} == \
-        {k: v for k, v in second.items() if k not in timing}
+    assert {k: v for k, v in first.items() if k not in TIMING_KEYS} == \
+        {k: v for k, v in second.items() if k not in TIMING_KEYS}
     rows_a, rows_b = (read_trajectory_csv(out / 'trajectory.csv') for out in outputs)
     assert len(rows_a) == len(rows_b)
     for a, b in zip(rows_a, rows_b):
@@ -108,10 +109,9 @@ def test_separate_processes_give_the_same_episode_as_one_process(runs, tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     separate = json.loads((tmp_path / 'metrics.json').read_text())
     together = json.loads((runs['dlgp_cbf'] / 'metrics.json').read_text())
-    timing = {'wall_time_s', 'mean_step_compute_ms'}
     assert separate['lockstep_timeouts'] == 0
-    assert {k: v for k, v in separate.items() if k not in timing} == \
-        {k: v for k, v in together.items() if k not in timing}
+    assert {k: v for k, v in separate.items() if k not in TIMING_KEYS} == \
+        {k: v for k, v in together.items() if k not in TIMING_KEYS}
 
 
 def test_a_node_that_fails_to_start_ends_the_run_with_an_error(tmp_path):

@@ -37,7 +37,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
-from .leading_point import from_unicycle, to_unicycle, validate_distance, validate_pose
+from dlgp_cbf_ros.control.leading_point import (from_unicycle, to_unicycle, validate_distance,
+                                                validate_pose)
+from dlgp_cbf_ros.validation import finite_array
 
 SOLVED = 'solved'
 RELAXED = 'relaxed'
@@ -162,13 +164,10 @@ def validate_constraint(constraint):
     if constraint is None:
         return None
     h, grad, dh_dt = constraint
-    grad = np.asarray(grad, dtype=float)
-    if grad.shape != (2,):
-        raise ValueError(f'constraint gradient must have shape (2,), got {grad.shape}')
+    grad = finite_array(grad, (2,), 'constraint gradient')
     h, dh_dt = float(h), float(dh_dt)
-    if not (math.isfinite(h) and math.isfinite(dh_dt) and np.all(np.isfinite(grad))):
-        raise ValueError(f'constraint must be finite, got h={h}, grad={grad.tolist()}, '
-                         f'dh_dt={dh_dt}')
+    if not (math.isfinite(h) and math.isfinite(dh_dt)):
+        raise ValueError(f'constraint must be finite, got h={h}, dh_dt={dh_dt}')
     return BarrierConstraint(h, grad, dh_dt)
 
 
@@ -238,9 +237,7 @@ class CBFQP:
             If an input has the wrong shape or is not finite.
         """
         theta = validate_pose(state)[2]
-        u_nom = np.asarray(u_nom, dtype=float)
-        if u_nom.shape != (2,) or not np.all(np.isfinite(u_nom)):
-            raise ValueError(f'u_nom must be a finite array of shape (2,), got {u_nom!r}')
+        u_nom = finite_array(u_nom, (2,), 'u_nom')
         constraint = validate_constraint(constraint)
         normal, bound = self._barrier_row(constraint)
         cos_theta, sin_theta = math.cos(theta), math.sin(theta)

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .cbf_qp import FALLBACK, SOLVED
-from .leading_point import validate_pose
+from dlgp_cbf_ros.control.cbf_qp import FALLBACK, SOLVED
+from dlgp_cbf_ros.control.leading_point import validate_pose
 
 # Ellipse columns of the tracked_obstacles message (the README's Design section).
 TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay')
