@@ -20,7 +20,7 @@ from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES, downsample, gp_cbf_samples
 from dlgp_cbf_ros.nodes.common import (MAP_QOS, sensor_qos, ParamSpec, STAGE_QOS,
                                        declare_parameters, make_cloud, make_status, read_cloud,
-                                       run_node, stamp_key, stamp_to_sec)
+                                       run_node, stamp_key, stamp_to_sec, yaw_of)
 
 NODE_NAME = 'barrier_node'
 CELL_FIELDS = ('x', 'y', 'vx', 'vy')
@@ -68,12 +68,6 @@ PARAMETERS = (
 
 DESCRIPTION = ('Fits the DLGP-CBF (or GP-CBF) barrier on obstacle_cells and publishes h, grad h '
                'and dh/dt at the virtual leading point on barrier/constraint.')
-
-
-def yaw_of(orientation):
-    """Yaw [rad] of a ``geometry_msgs/Quaternion`` (rotation about z, REP-103)."""
-    q = orientation
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def make_barrier(params):

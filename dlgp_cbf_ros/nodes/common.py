@@ -13,7 +13,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import Quaternion, Twist, TwistStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -207,6 +207,19 @@ def sec_to_stamp(seconds):
 def stamp_key(stamp):
     """Exact, hashable key of a stamp, for matching messages of the same instant."""
     return (stamp.sec, stamp.nanosec)
+
+
+# --- planar orientation (REP-103: yaw about z) ---------------------------------------------------
+
+def yaw_of(quaternion):
+    """Return the yaw [rad] of a ``geometry_msgs/Quaternion`` (rotation about z)."""
+    q = quaternion
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def quaternion_from_yaw(yaw):
+    """Return the ``geometry_msgs/Quaternion`` of a rotation by ``yaw`` [rad] about z."""
+    return Quaternion(z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
 
 
 # --- point clouds with named scalar fields ----------------------------------------------------

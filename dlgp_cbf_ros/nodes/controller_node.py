@@ -25,7 +25,7 @@ from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS
 from dlgp_cbf_ros.control.nominal import GoToGoal
 from dlgp_cbf_ros.nodes.common import (ParamSpec, RELIABLE_QOS, sensor_qos, STAGE_QOS,
                                        declare_parameters, make_status, make_twist, read_cloud,
-                                       read_twist, run_node, stamp_key, twist_type)
+                                       read_twist, run_node, stamp_key, twist_type, yaw_of)
 
 CBF_METHODS = ('dlgp_cbf', 'gp_cbf')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
@@ -83,9 +83,8 @@ DESCRIPTION = __doc__.strip().splitlines()[0]
 
 def pose_from_odometry(msg):
     """Return ``(x, y, yaw)`` of an Odometry pose [m, m, rad]; raise ValueError if not finite."""
-    position, q = msg.pose.pose.position, msg.pose.pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    pose = np.array([position.x, position.y, yaw])
+    position = msg.pose.pose.position
+    pose = np.array([position.x, position.y, yaw_of(msg.pose.pose.orientation)])
     if not np.all(np.isfinite(pose)):
         raise ValueError(f'non-finite odometry pose {pose.tolist()}')
     return pose

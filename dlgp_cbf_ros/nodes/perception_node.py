@@ -24,7 +24,8 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from dlgp_cbf_ros.nodes.common import (declare_parameters, make_cloud, make_status, MAP_QOS,
-                                       ParamSpec, RELIABLE_QOS, run_node, sensor_qos, STAGE_QOS,
+                                       ParamSpec, quaternion_from_yaw, RELIABLE_QOS, run_node,
+                                       sensor_qos, STAGE_QOS, yaw_of,
                                        stamp_to_sec)
 from dlgp_cbf_ros.perception.kalman import KalmanParams
 from dlgp_cbf_ros.perception.measurement import ShapeParams
@@ -117,12 +118,6 @@ def pipeline_params(values):
                 values.theta_noise, values.initial_speed_std, values.initial_accel_std)))
 
 
-def yaw_of(quaternion):
-    """Yaw [rad] of a ``geometry_msgs/Quaternion`` (rotation about z)."""
-    q = quaternion
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def grid_message(header, result):
     """``nav_msgs/OccupancyGrid`` of M_o: 0 free, 100 occupied, row-major from cell (0, 0)."""
     geometry = result.geometry
@@ -164,8 +159,7 @@ def markers_message(header, result):
     for track in result.tracks:
         ellipse = Marker(header=header, ns='ellipses', id=track.id, type=Marker.CYLINDER)
         ellipse.pose.position.x, ellipse.pose.position.y = track.x, track.y
-        ellipse.pose.orientation.z = math.sin(track.theta / 2.0)
-        ellipse.pose.orientation.w = math.cos(track.theta / 2.0)
+        ellipse.pose.orientation = quaternion_from_yaw(track.theta)
         ellipse.scale.x, ellipse.scale.y, ellipse.scale.z = 2.0 * track.a, 2.0 * track.b, 0.05
         ellipse.color.r, ellipse.color.g, ellipse.color.b, ellipse.color.a = 1.0, 0.5, 0.0, 0.5
         arrow = Marker(header=header, ns='velocities', id=track.id, type=Marker.ARROW)

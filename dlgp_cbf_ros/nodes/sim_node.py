@@ -23,8 +23,9 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from dlgp_cbf_ros.nodes.common import (declare_parameters, LATCHED_QOS, make_cloud, make_status,
-                                       ParamSpec, read_twist, RELIABLE_QOS, run_node,
-                                       sec_to_stamp, SENSOR_PUB_QOS, stamp_to_sec, twist_type)
+                                       ParamSpec, quaternion_from_yaw, read_twist, RELIABLE_QOS,
+                                       run_node, sec_to_stamp, SENSOR_PUB_QOS, stamp_to_sec,
+                                       twist_type)
 from dlgp_cbf_ros.resources import world_path
 from dlgp_cbf_ros.sim.lidar import SIMULATED_INTENSITY
 from dlgp_cbf_ros.sim.simulator import Simulator
@@ -206,8 +207,7 @@ class SimNode(Node):
         msg.header.frame_id = 'odom'
         msg.child_frame_id = 'base_footprint'
         msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
-        msg.pose.pose.orientation.z = math.sin(0.5 * pose[2])
-        msg.pose.pose.orientation.w = math.cos(0.5 * pose[2])
+        msg.pose.pose.orientation = quaternion_from_yaw(pose[2])
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = velocity
         position_var = self.params.odom_position_noise ** 2
         yaw_var = self.params.odom_yaw_noise ** 2
@@ -252,8 +252,7 @@ class SimNode(Node):
             marker.action = Marker.ADD
             marker.pose.position.x, marker.pose.position.y = float(pose[0]), float(pose[1])
             marker.pose.position.z = 0.5 * obstacle.height
-            marker.pose.orientation.z = math.sin(0.5 * pose[2])
-            marker.pose.orientation.w = math.cos(0.5 * pose[2])
+            marker.pose.orientation = quaternion_from_yaw(float(pose[2]))
             marker.scale.x, marker.scale.y, marker.scale.z = (float(s) for s in obstacle.size)
             if obstacle.is_dynamic:
                 color = DYNAMIC_COLORS[dynamic_index % len(DYNAMIC_COLORS)]
