@@ -110,6 +110,83 @@ def validate_position(position):
     return finite_array(position, (2,), 'position')
 
 
+def validate_fit_inputs(points, velocities):
+    """Return ``(points, velocities)`` as float64 (N, 2) arrays for a ``fit``.
+
+    ``velocities`` None means static obstacles (zeros).
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape, NaN or infinite values, or velocities not matching the points.
+    """
+    points = validate_points(points)
+    if velocities is None:
+        return points, np.zeros_like(points)
+    velocities = validate_points(velocities, 'velocities')
+    if velocities.shape != points.shape:
+        raise ValueError(f'velocities shape {velocities.shape} differs from points shape '
+                         f'{points.shape}')
+    return points, velocities
+
+
+def no_constraint(count):
+    """Return the no-data result for ``count`` queries: h = +inf, grad = 0, dh/dt = 0."""
+    return BarrierValue(np.full(count, np.inf), np.zeros((count, 2)), np.zeros(count),
+                        BarrierStatus.NO_CONSTRAINT)
+
+
+class RowEvaluation:
+    """``evaluate`` / ``evaluate_many`` for a barrier that implements ``_evaluate_rows``.
+
+    ``_evaluate_rows(positions (M, 2)) -> BarrierValue`` of arrays is the one place where a
+    barrier's formula lives; both public calls validate their input and go through it.
+    """
+
+    def evaluate(self, position):
+        """Evaluate h, grad h and dh/dt at one position.
+
+        Parameters
+        ----------
+        position : array_like, shape (2,)
+            Query point p (the virtual leading point) [m].
+
+        Returns
+        -------
+        BarrierValue
+            ``h`` float [-], ``grad`` (2,) [1/m], ``dh_dt`` float [1/s], ``status``. With no
+            data: h = +inf, grad = 0, dh_dt = 0, status ``NO_CONSTRAINT``.
+
+        Raises
+        ------
+        ValueError
+            If ``position`` is not a finite (2,) vector.
+        """
+        many = self._evaluate_rows(validate_position(position)[None, :])
+        return BarrierValue(float(many.h[0]), many.grad[0], float(many.dh_dt[0]), many.status)
+
+    def evaluate_many(self, positions):
+        """Evaluate at M positions at once (fields and plots).
+
+        Parameters
+        ----------
+        positions : array_like, shape (M, 2)
+            Query points [m].
+
+        Returns
+        -------
+        BarrierValue
+            ``h`` (M,), ``grad`` (M, 2), ``dh_dt`` (M,); ``status`` is ``UNDEFINED`` if any
+            point is undefined (those entries are NaN).
+
+        Raises
+        ------
+        ValueError
+            On a wrong shape or NaN / infinite values.
+        """
+        return self._evaluate_rows(validate_points(positions, 'positions'))
+
+
 def squared_distances(queries, points):
     """Return the (M, N) matrix of squared Euclidean distances [m^2] (no cancellation)."""
     return cdist(queries, points, 'sqeuclidean')

@@ -21,14 +21,14 @@ Numerics (see the README's Barrier section for the measurements behind each choi
 
 import numpy as np
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, cholesky_solve,
-                                       guarded_cholesky, squared_distances, validate_points,
-                                       validate_position)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, cholesky_solve, FitStatus,
+                                       guarded_cholesky, no_constraint, RowEvaluation,
+                                       squared_distances, validate_fit_inputs)
 
 WEIGHT_MODES = ('positive', 'paper')
 
 
-class DLGPCBF:
+class DLGPCBF(RowEvaluation):
     """The DLGP-CBF barrier of the paper, with exact O(N) derivatives after an O(N^3) fit.
 
     Parameters
@@ -113,13 +113,7 @@ class DLGPCBF:
         ValueError
             On wrong shapes or NaN / infinite values.
         """
-        points = validate_points(points)
-        if velocities is None:
-            velocities = np.zeros_like(points)
-        velocities = validate_points(velocities, 'velocities')
-        if velocities.shape != points.shape:
-            raise ValueError(f'velocities shape {velocities.shape} differs from points shape '
-                             f'{points.shape}')
+        points, velocities = validate_fit_inputs(points, velocities)
         count = len(points)
         if count == 0:
             self._points, self._velocities = points, velocities
@@ -176,55 +170,10 @@ class DLGPCBF:
                 + k_alpha_dv
                 - np.einsum('nk,nk->n', points, k_alpha_velocities))
 
-    def evaluate(self, position):
-        """Evaluate h, grad h and dh/dt at one position.
-
-        Parameters
-        ----------
-        position : array_like, shape (2,)
-            Query point p (the virtual leading point) [m].
-
-        Returns
-        -------
-        BarrierValue
-            ``h`` float [-], ``grad`` (2,) [1/m], ``dh_dt`` float [1/s], ``status``. With no
-            data: h = +inf, grad = 0, dh_dt = 0, status ``NO_CONSTRAINT``.
-
-        Raises
-        ------
-        ValueError
-            If ``position`` is not a finite (2,) vector.
-        """
-        position = validate_position(position)
-        many = self._evaluate_rows(position[None, :])
-        return BarrierValue(float(many.h[0]), many.grad[0], float(many.dh_dt[0]), many.status)
-
-    def evaluate_many(self, positions):
-        """Evaluate at M positions at once (fields and plots).
-
-        Parameters
-        ----------
-        positions : array_like, shape (M, 2)
-            Query points [m].
-
-        Returns
-        -------
-        BarrierValue
-            ``h`` (M,), ``grad`` (M, 2), ``dh_dt`` (M,); ``status`` is ``UNDEFINED`` if any
-            point is undefined (those entries are NaN).
-
-        Raises
-        ------
-        ValueError
-            On a wrong shape or NaN / infinite values.
-        """
-        return self._evaluate_rows(validate_points(positions, 'positions'))
-
     def _evaluate_rows(self, positions):
         count = len(positions)
         if len(self._points) == 0:
-            return BarrierValue(np.full(count, np.inf), np.zeros((count, 2)), np.zeros(count),
-                                BarrierStatus.NO_CONSTRAINT)
+            return no_constraint(count)
         inv_l2 = 1.0 / self.length_scale ** 2
         # Offsets d_i - p, shape (M, N, 2); broadcasting is cheaper than cdist for one query.
         offsets = self._points[None, :, :] - positions[:, None, :]

@@ -18,12 +18,12 @@ both barriers.
 
 import numpy as np
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, cholesky_solve,
-                                       guarded_cholesky, squared_distances, validate_points,
-                                       validate_position)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, cholesky_solve, FitStatus,
+                                       guarded_cholesky, no_constraint, RowEvaluation,
+                                       squared_distances, validate_fit_inputs)
 
 
-class GPCBF:
+class GPCBF(RowEvaluation):
     """GP-CBF with the published parameters.
 
     Parameters
@@ -101,12 +101,7 @@ class GPCBF:
         ValueError
             On wrong shapes or NaN / infinite values.
         """
-        points = validate_points(points)
-        if velocities is not None:
-            velocities = validate_points(velocities, 'velocities')
-            if velocities.shape != points.shape:
-                raise ValueError(f'velocities shape {velocities.shape} differs from points '
-                                 f'shape {points.shape}')
+        points, _ = validate_fit_inputs(points, velocities)
         self._points = points
         count = len(points)
         if count == 0:
@@ -122,33 +117,10 @@ class GPCBF:
         self._fit_status = FitStatus(count, count, used_noise, raised, message)
         return self._fit_status
 
-    def evaluate(self, position):
-        """Evaluate h, grad h and the constant dh/dt bound at one position.
-
-        Parameters
-        ----------
-        position : array_like, shape (2,)
-            Query point [m].
-
-        Returns
-        -------
-        BarrierValue
-            ``h`` [-], ``grad`` (2,) [1/m], ``dh_dt`` = -motion_bound [1/s]. With no data:
-            h = +inf, grad = 0, dh_dt = 0, status ``NO_CONSTRAINT``.
-        """
-        position = validate_position(position)
-        many = self._evaluate_rows(position[None, :])
-        return BarrierValue(float(many.h[0]), many.grad[0], float(many.dh_dt[0]), many.status)
-
-    def evaluate_many(self, positions):
-        """Evaluate at M positions; arrays ``h`` (M,), ``grad`` (M, 2), ``dh_dt`` (M,)."""
-        return self._evaluate_rows(validate_points(positions, 'positions'))
-
     def _evaluate_rows(self, positions):
         count = len(positions)
         if len(self._points) == 0:
-            return BarrierValue(np.full(count, np.inf), np.zeros((count, 2)), np.zeros(count),
-                                BarrierStatus.NO_CONSTRAINT)
+            return no_constraint(count)
         weighted = self._kernel(positions, self._points) * self._beta
         weighted_sum = weighted.sum(axis=1)
         h = self.prior_mean + weighted_sum - self.robot_radius
