@@ -145,10 +145,15 @@ def wait_for_chain(executor, node, method, timeout):
         return (all(node.count_publishers(topic) > 0 and node.count_subscribers(topic) > 0
                     for topic in chain_edges(method))
                 and node.count_subscribers('scan') > 0 and node.count_publishers('cmd_vel') > 0)
-    deadline = time.monotonic() + timeout
-    while not connected():
-        if time.monotonic() > deadline:
-            raise LaunchError(f'the nodes did not connect within {timeout:.0f} s')
+    from dlgp_cbf_ros.nodes.common import spin_until
+    if not spin_until(executor, connected, timeout=timeout, step=0.05):
+        raise LaunchError(f'the nodes did not connect within {timeout:.0f} s')
+
+
+def spin_for(executor, seconds):
+    """Keep serving callbacks for ``seconds`` of wall time."""
+    until = time.monotonic() + seconds
+    while time.monotonic() < until:
         executor.spin_once(timeout_sec=0.05)
 
 
@@ -185,9 +190,7 @@ def spin_episode(executor, recorder, stall_timeout, children=()):
             raise LaunchError(f'no simulator step for {stall_timeout:.0f} s of wall time '
                               f'(after {steps_seen} steps): the stack stalled')
     # Let the last status messages of the final step arrive.
-    drain_until = time.monotonic() + 0.3
-    while time.monotonic() < drain_until:
-        executor.spin_once(timeout_sec=0.05)
+    spin_for(executor, 0.3)
 
 
 def run_in_process(args, files, recorder_holder):
@@ -239,9 +242,7 @@ def run_as_processes(args, files, recorder_holder, env):
             wait_for_chain(executor, recorder, args.method, args.stall_timeout)
             # Discovery seen here runs a little ahead of the matching inside the other
             # processes; the simulator then waits for its own matched endpoints.
-            settle_until = time.monotonic() + CHAIN_SETTLE_S
-            while time.monotonic() < settle_until:
-                executor.spin_once(timeout_sec=0.05)
+            spin_for(executor, CHAIN_SETTLE_S)
             start('sim_node')
             spin_episode(executor, recorder, args.stall_timeout, children)
         return recorder
