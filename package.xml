@@ -27,6 +27,7 @@
   <exec_depend>python3-sklearn</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- Not in rosdep's Debian keys; installed from PyPI by requirements.txt. -->
   <exec_depend>python3-filterpy-pip</exec_depend>
   <exec_depend>python3-osqp-pip</exec_depend>

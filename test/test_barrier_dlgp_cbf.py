@@ -231,3 +231,15 @@ def test_outputs_are_finite_for_any_point_set(points, query, nugget):
     assert value.status is BarrierStatus.OK
     assert np.isfinite(value.h) and np.all(np.isfinite(value.grad)) and np.isfinite(value.dh_dt)
     assert value.h >= -cbf.d_shift - cbf.c_s * np.log(len(points)) - 1e-9
+
+
+def test_strided_and_integer_inputs_give_the_same_barrier_as_contiguous_floats():
+    points, velocities, query = random_scene(21)
+    reference = fitted(points, velocities)
+    strided = DLGPCBF()
+    strided.fit(np.asfortranarray(points), np.column_stack([velocities, velocities])[:, ::2])
+    queries = np.stack([query, query + 1.0], axis=1)  # columns are the queries
+    expected = reference.evaluate(query)
+    assert strided.evaluate(queries[:, 0]).h == expected.h
+    assert strided.evaluate_many(queries.T).h[0] == expected.h
+    assert fitted([[1, 0]], [[0, 0]]).evaluate([1, 0]).h == pytest.approx(-0.1, abs=1e-4)

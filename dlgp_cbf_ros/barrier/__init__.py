@@ -1,4 +1,4 @@
-"""GP control barrier functions: the paper's DLGP-CBF and the GP-CBF baseline (pure numpy).
+"""GP control barrier functions: the paper's DLGP-CBF and the GP-CBF baseline (no rclpy).
 
 >>> from dlgp_cbf_ros.barrier import DLGPCBF
 >>> cbf = DLGPCBF()

@@ -1,16 +1,16 @@
-"""Shared pieces of the GP barriers: result types, input validation, guarded Cholesky.
+"""Shared pieces of the GP barriers: result types, input validation, the SE kernel.
 
-Pure numpy/scipy (no rclpy). Both :class:`~dlgp_cbf_ros.barrier.DLGPCBF` and
-:class:`~dlgp_cbf_ros.barrier.GPCBF` return the same :class:`BarrierValue` so that a controller
-can swap one barrier for the other.
+No rclpy. Both :class:`~dlgp_cbf_ros.barrier.DLGPCBF` and :class:`~dlgp_cbf_ros.barrier.GPCBF`
+return the same :class:`BarrierValue` so that a controller can swap one barrier for the other.
+The kernel exponents are compiled with numba, like :mod:`dlgp_cbf_ros.barrier.linalg` (see
+there why).
 """
 
 import enum
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
-from scipy.spatial.distance import cdist
+from numba import njit
 
 from dlgp_cbf_ros.validation import finite_array
 
@@ -88,14 +88,14 @@ class FitStatus:
 
 
 def validate_points(points, name='points'):
-    """Return ``points`` as a float64 (N, 2) array.
+    """Return ``points`` as a C-contiguous float64 (N, 2) array.
 
     Raises
     ------
     ValueError
         If the shape is not (N, 2) or an entry is NaN or infinite.
     """
-    array = np.asarray(points, dtype=float)
+    array = np.ascontiguousarray(points, dtype=float)
     if array.size == 0:
         return np.zeros((0, 2))
     if array.ndim != 2 or array.shape[1] != 2:
@@ -187,56 +187,36 @@ class RowEvaluation:
         return self._evaluate_rows(validate_points(positions, 'positions'))
 
 
-def squared_distances(queries, points):
-    """Return the (M, N) matrix of squared Euclidean distances [m^2] (no cancellation)."""
-    return cdist(queries, points, 'sqeuclidean')
+@njit('float64[:, ::1](float64[:, ::1], float64[:, ::1], float64)', cache=True)
+def _kernel_exponents(queries, points, length_scale):
+    """-|q_i - d_j|^2 / (2 l^2) from coordinate differences (no cancellation), shape (M, N)."""
+    scale = -0.5 / (length_scale * length_scale)
+    exponents = np.empty((queries.shape[0], points.shape[0]))
+    for i in range(queries.shape[0]):
+        for j in range(points.shape[0]):
+            dx = queries[i, 0] - points[j, 0]
+            dy = queries[i, 1] - points[j, 1]
+            exponents[i, j] = scale * (dx * dx + dy * dy)
+    return exponents
 
 
-def guarded_cholesky(kernel_matrix, nugget, max_nugget=1.0):
-    """Cholesky factor of ``kernel_matrix + nugget * I`` that cannot fail on PSD input.
-
-    SE kernel matrices of grid cells are singular to machine precision, so a small requested
-    nugget may leave the matrix numerically indefinite. The nugget is then raised tenfold until
-    the factorisation succeeds (it always does once the nugget exceeds the rounding error).
+def se_kernel(queries, points, length_scale):
+    """Squared-exponential kernel matrix exp(-|q_i - d_j|^2 / (2 l^2)).
 
     Parameters
     ----------
-    kernel_matrix : ndarray, shape (N, N)
-        Symmetric positive semi-definite kernel matrix; not modified.
-    nugget : float
-        Requested diagonal term (>= 0) [-].
-    max_nugget : float
-        Largest diagonal term tried before giving up [-].
+    queries : ndarray, shape (M, 2)
+        Query points [m].
+    points : ndarray, shape (N, 2)
+        Data points [m].
+    length_scale : float
+        l [m].
 
     Returns
     -------
-    factor : ndarray, shape (N, N)
-        Lower Cholesky factor (the upper triangle holds garbage; use with :func:`cholesky_solve`).
-    used_nugget : float
-        The diagonal term that made the factorisation succeed.
-
-    Raises
-    ------
-    ValueError
-        If even ``max_nugget`` does not make the matrix positive definite (it is not PSD).
+    ndarray, shape (M, N)
+        Kernel values [-]. The exponents are compiled; numpy's vectorised exp runs in place.
     """
-    size = kernel_matrix.shape[0]
-    trial = float(nugget)
-    floor = max(size, 1) * np.finfo(float).eps
-    while True:
-        regularised = kernel_matrix.copy()
-        regularised.flat[::size + 1] += trial
-        factor, info = lapack.dpotrf(regularised, lower=1, clean=0, overwrite_a=1)
-        if info == 0:
-            return factor, trial
-        if trial >= max_nugget:
-            raise ValueError(f'kernel matrix is not positive semi-definite (nugget {trial})')
-        trial = min(max(trial * 10.0, floor), max_nugget)
-
-
-def cholesky_solve(factor, rhs):
-    """Solve ``(L L^T) x = rhs`` for a lower factor from :func:`guarded_cholesky`."""
-    solution, info = lapack.dpotrs(factor, rhs, lower=1)
-    if info != 0:
-        raise ValueError(f'dpotrs failed with info={info}')
-    return solution
+    kernel = _kernel_exponents(np.ascontiguousarray(queries, dtype=float),
+                               np.ascontiguousarray(points, dtype=float), float(length_scale))
+    return np.exp(kernel, out=kernel)

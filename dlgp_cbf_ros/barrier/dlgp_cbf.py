@@ -6,8 +6,12 @@ with the SE kernel k(p, q) = exp(-|p - q|^2 / (2 l^2)) and labels Y = 1.
 
 Numerics (see the README's Barrier section for the measurements behind each choice):
 
-* One guarded Cholesky factorisation per :meth:`DLGPCBF.fit`; every quantity an evaluation
-  needs that depends only on the data is precomputed there.
+* One guarded Cholesky factorisation per :meth:`DLGPCBF.fit` (more only when positive weights
+  prune points); every quantity an evaluation needs that depends only on the data is
+  precomputed there, in a table of six columns per point, so that an evaluation is one pass over
+  the points.
+* The fit after the kernel matrix and the evaluations are compiled with numba (see
+  :mod:`dlgp_cbf_ros.barrier.linalg` for why).
 * mu is evaluated as exp(-s_min) * S with s_i = |p - d_i|^2 / (2 l^2) and
   S = sum_i a_i exp(-(s_i - s_min)), so log mu = -s_min + log S never underflows far away.
 * dh/dt keeps the K^-1 term of the paper's Kronecker formula. With b = K^-1 k~,
@@ -20,12 +24,139 @@ Numerics (see the README's Barrier section for the measurements behind each choi
 """
 
 import numpy as np
+from numba import njit
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, cholesky_solve, FitStatus,
-                                       guarded_cholesky, no_constraint, RowEvaluation,
-                                       squared_distances, validate_fit_inputs)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, no_constraint,
+                                       RowEvaluation, se_kernel, validate_fit_inputs)
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, cholesky_with_nugget
 
 WEIGHT_MODES = ('positive', 'paper')
+MAX_NUGGET = 1.0
+
+# Columns of the evaluation table built by the fit, one row per point d_i with weight a_i:
+# a_i, a_i d_i (2), a_i v_i (2), and (K^-1 z)_i - a_i d_i . v_i (the motion term, see _fit).
+TABLE_COLUMNS = 6
+
+
+@njit('Tuple((int64[::1], float64[:, ::1], float64, boolean))'
+      '(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64, float64, boolean)',
+      cache=True)
+def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
+    """Weights, pruning and the evaluation table of a DLGP-CBF fit.
+
+    Parameters
+    ----------
+    kernel : ndarray, shape (N, N)
+        SE kernel matrix of ``points`` without nugget [-].
+    points, velocities : ndarray, shape (N, 2)
+        Obstacle points [m] and their velocities [m/s].
+    nugget, max_nugget : float
+        Requested and largest diagonal term [-].
+    positive_weights : bool
+        Drop points with a weight <= 0 and solve again until every weight is positive.
+
+    Returns
+    -------
+    keep : ndarray of int, shape (n_used,)
+        Indices of the points that carry a weight.
+    table : ndarray, shape (n_used, 6)
+        The evaluation table (see ``TABLE_COLUMNS``).
+    used_nugget : float
+        Diagonal term of the last factorisation [-].
+    factorised : bool
+        False if the kernel matrix could not be factorised (not PSD).
+    """
+    keep = np.arange(points.shape[0])
+    subset = kernel
+    while True:
+        factor, used_nugget, factorised = cholesky_with_nugget(subset, nugget, max_nugget)
+        if not factorised:
+            return keep, np.zeros((0, TABLE_COLUMNS)), used_nugget, False
+        alpha = cholesky_solve(factor, np.ones(keep.shape[0]))
+        if not positive_weights or alpha.min() > 0.0:
+            break
+        # (K + nugget I) a = 1 with K > 0 elementwise rules out a <= 0 everywhere, so at least
+        # one point survives and the loop ends.
+        survivors = np.flatnonzero(alpha > 0.0)
+        keep = keep[survivors]
+        subset = np.ascontiguousarray(subset[survivors][:, survivors])
+    kept_points = points[keep]
+    kept_velocities = velocities[keep]
+    x, y = kept_points[:, 0], kept_points[:, 1]
+    vx, vy = kept_velocities[:, 0], kept_velocities[:, 1]
+    point_dot_velocity = x * vx + y * vy
+    # Columns 0-4 are final; column 5 holds a (d . v) until the motion term is known.
+    table = np.empty((keep.shape[0], TABLE_COLUMNS))
+    table[:, 0] = alpha
+    table[:, 1] = alpha * x
+    table[:, 2] = alpha * y
+    table[:, 3] = alpha * vx
+    table[:, 4] = alpha * vy
+    table[:, 5] = alpha * point_dot_velocity
+    # The K^-1 term of dmu/dt: with b = K^-1 k~, sum_r v_r . sum_j K_rj (d_r - d_j)
+    # (b_r a_j + a_r b_j) = b^T z, z_r = (d_r . v_r) (K a)_r - v_r . (K (a D))_r
+    # + (K (a (D . V)))_r - d_r . (K (a V))_r, i.e. one product K @ table. K's diagonal
+    # multiplies d_r - d_r = 0, and the derivative of K + nugget I is that of K, so the kernel
+    # without nugget is used.
+    products = subset @ table
+    z = (point_dot_velocity * products[:, 0] - vx * products[:, 1] - vy * products[:, 2]
+         - x * products[:, 3] - y * products[:, 4] + products[:, 5])
+    table[:, 5] = cholesky_solve(factor, z) - table[:, 5]
+    return keep, table, used_nugget, True
+
+
+@njit('Tuple((float64[::1], float64[:, ::1], float64[::1], boolean))'
+      '(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64, float64, float64)',
+      cache=True)
+def _evaluate(positions, points, table, length_scale, c_s, d_shift):
+    """h, grad h and dh/dt at M positions from a fit's table; NaN rows where mu <= 0.
+
+    With s_i = |p - d_i|^2 / (2 l^2), s = min_i s_i and r_i = exp(s - s_i), the sums
+    [S, G, T, U] = r^T table give mu = exp(-s) S, so log mu = log S - s never underflows;
+    grad mu and dmu/dt carry the same factor exp(-s), which cancels in grad h = -c_s grad mu / mu:
+    grad h = -c_s (G - p S) / (l^2 S), dh/dt = -c_s (p . T + U) / (l^2 S).
+
+    Returns
+    -------
+    h : ndarray, shape (M,)
+    grad : ndarray, shape (M, 2)
+    dh_dt : ndarray, shape (M,)
+    defined : bool
+        False if mu <= 0 at any position (only possible with the paper's weights).
+    """
+    queries = positions.shape[0]
+    count = points.shape[0]
+    inv_l2 = 1.0 / (length_scale * length_scale)
+    h = np.empty(queries)
+    grad = np.empty((queries, 2))
+    dh_dt = np.empty(queries)
+    scaled = np.empty(count)
+    sums = np.empty(TABLE_COLUMNS)
+    defined = True
+    for q in range(queries):
+        px, py = positions[q, 0], positions[q, 1]
+        nearest = np.inf
+        for i in range(count):
+            dx = points[i, 0] - px
+            dy = points[i, 1] - py
+            scaled[i] = 0.5 * inv_l2 * (dx * dx + dy * dy)
+            nearest = min(nearest, scaled[i])
+        sums[:] = 0.0
+        for i in range(count):
+            relative_kernel = np.exp(nearest - scaled[i])
+            for column in range(TABLE_COLUMNS):
+                sums[column] += relative_kernel * table[i, column]
+        weight_sum = sums[0]
+        if weight_sum > 0.0:
+            factor = -c_s * inv_l2 / weight_sum
+            h[q] = -c_s * (np.log(weight_sum) - nearest) - d_shift
+            grad[q, 0] = factor * (sums[1] - px * weight_sum)
+            grad[q, 1] = factor * (sums[2] - py * weight_sum)
+            dh_dt[q] = factor * (px * sums[3] + py * sums[4] + sums[5])
+        else:
+            h[q] = grad[q, 0] = grad[q, 1] = dh_dt[q] = np.nan
+            defined = False
+    return h, grad, dh_dt, defined
 
 
 class DLGPCBF(RowEvaluation):
@@ -72,10 +203,7 @@ class DLGPCBF(RowEvaluation):
         self.nugget = float(nugget)
         self.weights = weights
         self._points = np.zeros((0, 2))
-        self._velocities = np.zeros((0, 2))
-        self._alpha = np.zeros(0)
-        self._motion_weights = np.zeros(0)
-        self._point_dot_velocity = np.zeros(0)
+        self._table = np.zeros((0, TABLE_COLUMNS))
         self._fit_status = FitStatus(0, 0, self.nugget, False, 'not fitted')
 
     @property
@@ -86,7 +214,7 @@ class DLGPCBF(RowEvaluation):
     @property
     def alpha(self):
         """Weights a = (K + nugget I)^-1 1 on :attr:`points`, shape (n_used,) [-]."""
-        return self._alpha.copy()
+        return self._table[:, 0].copy()
 
     @property
     def fit_status(self):
@@ -116,29 +244,17 @@ class DLGPCBF(RowEvaluation):
         points, velocities = validate_fit_inputs(points, velocities)
         count = len(points)
         if count == 0:
-            self._points, self._velocities = points, velocities
-            self._alpha = self._motion_weights = self._point_dot_velocity = np.zeros(0)
+            self._points = points
+            self._table = np.zeros((0, TABLE_COLUMNS))
             self._fit_status = FitStatus(0, 0, self.nugget, False, 'no obstacle points')
             return self._fit_status
-
-        full_kernel = np.exp(squared_distances(points, points) / (-2.0 * self.length_scale ** 2))
-        keep = np.arange(count)
-        kernel = full_kernel
-        while True:
-            factor, used_nugget = guarded_cholesky(kernel, self.nugget)
-            alpha = cholesky_solve(factor, np.ones(len(keep)))
-            if self.weights == 'paper' or np.all(alpha > 0):
-                break
-            # At least one weight is positive: (K + nugget I) a = 1 with K > 0 elementwise rules
-            # out a <= 0, so the loop ends.
-            keep = keep[alpha > 0]
-            kernel = full_kernel[np.ix_(keep, keep)]
-
-        points, velocities = points[keep], velocities[keep]
-        self._points, self._velocities, self._alpha = points, velocities, alpha
-        self._point_dot_velocity = np.einsum('nk,nk->n', points, velocities)
-        self._motion_weights = cholesky_solve(
-            factor, self._kernel_motion_vector(kernel, points, velocities, alpha))
+        keep, table, used_nugget, factorised = _fit(
+            se_kernel(points, points, self.length_scale), points, velocities, self.nugget,
+            MAX_NUGGET, self.weights == 'positive')
+        if not factorised:
+            raise ValueError(f'kernel matrix is not positive semi-definite (nugget {used_nugget})')
+        self._points = points[keep]
+        self._table = table
         pruned = count - len(keep)
         raised = used_nugget > self.nugget
         notes = []
@@ -150,54 +266,11 @@ class DLGPCBF(RowEvaluation):
                                      '; '.join(notes) or f'fitted {count} points')
         return self._fit_status
 
-    @staticmethod
-    def _kernel_motion_vector(kernel, points, velocities, alpha):
-        """Vector z (N,) such that the K^-1 term of dmu/dt equals b^T z / l^2, b = K^-1 k~.
-
-        sum_r v_r . sum_j K_rj (d_r - d_j) (b_r a_j + a_r b_j) = b^T z with
-        z_r = (d_r . v_r) (K a)_r - v_r . (K (a D))_r + (K (a (D . V)))_r - d_r . (K (a V))_r.
-        K's diagonal does not matter (it multiplies d_r - d_r = 0); K a etc. use the kernel
-        without nugget as the derivative of K + nugget I is that of K.
-        """
-        point_dot_velocity = np.einsum('nk,nk->n', points, velocities)
-        weighted = np.column_stack([alpha, alpha[:, None] * points,
-                                    alpha * point_dot_velocity, alpha[:, None] * velocities])
-        products = kernel @ weighted
-        k_alpha, k_alpha_points = products[:, 0], products[:, 1:3]
-        k_alpha_dv, k_alpha_velocities = products[:, 3], products[:, 4:6]
-        return (point_dot_velocity * k_alpha
-                - np.einsum('nk,nk->n', velocities, k_alpha_points)
-                + k_alpha_dv
-                - np.einsum('nk,nk->n', points, k_alpha_velocities))
-
     def _evaluate_rows(self, positions):
-        count = len(positions)
         if len(self._points) == 0:
-            return no_constraint(count)
-        inv_l2 = 1.0 / self.length_scale ** 2
-        # Offsets d_i - p, shape (M, N, 2); broadcasting is cheaper than cdist for one query.
-        offsets = self._points[None, :, :] - positions[:, None, :]
-        scaled = np.einsum('mnk,mnk->mn', offsets, offsets) * (0.5 * inv_l2)
-        nearest = scaled.min(axis=1)
-        # Kernel values relative to the nearest point: mu = exp(-nearest) * weighted_sum.
-        relative_kernel = np.exp(nearest[:, None] - scaled)
-        weighted = relative_kernel * self._alpha
-        weighted_sum = weighted.sum(axis=1)
-        defined = weighted_sum > 0
-        # Undefined rows (weights='paper' only) get a dummy divisor and are set to NaN below.
-        divisor = np.where(defined, weighted_sum, 1.0)
-        h = -self.c_s * (np.log(divisor) - nearest) - self.d_shift
-        # grad h = -c_s grad mu / mu = -c_s sum_i a_i k_i (d_i - p) / (l^2 mu).
-        grad = np.einsum('mn,mnk->mk', weighted, offsets) * (
-            -self.c_s * inv_l2 / divisor[:, None])
-        # sum_r dmu/dd_r . v_r / mu = [p . sum_r w_r v_r - sum_r w_r d_r . v_r + k~^T K^-1 z]
-        # / (l^2 mu), all terms scaled by the same exp(-nearest).
-        dmu_dt = (np.einsum('mk,mk->m', positions, weighted @ self._velocities)
-                  - weighted @ self._point_dot_velocity
-                  + relative_kernel @ self._motion_weights)
-        dh_dt = -self.c_s * inv_l2 * dmu_dt / divisor
-        h[~defined] = np.nan
-        grad[~defined] = np.nan
-        dh_dt[~defined] = np.nan
-        status = BarrierStatus.OK if np.all(defined) else BarrierStatus.UNDEFINED
-        return BarrierValue(h, grad, dh_dt, status)
+            return no_constraint(len(positions))
+        h, grad, dh_dt, defined = _evaluate(
+            np.ascontiguousarray(positions), self._points, self._table, self.length_scale,
+            self.c_s, self.d_shift)
+        return BarrierValue(h, grad, dh_dt,
+                            BarrierStatus.OK if defined else BarrierStatus.UNDEFINED)

@@ -18,9 +18,9 @@ both barriers.
 
 import numpy as np
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, cholesky_solve, FitStatus,
-                                       guarded_cholesky, no_constraint, RowEvaluation,
-                                       squared_distances, validate_fit_inputs)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, no_constraint,
+                                       RowEvaluation, se_kernel, validate_fit_inputs)
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, guarded_cholesky
 
 
 class GPCBF(RowEvaluation):
@@ -79,8 +79,7 @@ class GPCBF(RowEvaluation):
         return self._fit_status
 
     def _kernel(self, queries, points):
-        return self.signal_variance * np.exp(
-            squared_distances(queries, points) / (-2.0 * self.length_scale ** 2))
+        return self.signal_variance * se_kernel(queries, points, self.length_scale)
 
     def fit(self, points, velocities=None):
         """Fit to the unsafe samples (one factorisation); ``velocities`` are ignored.
