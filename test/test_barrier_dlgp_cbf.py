@@ -243,3 +243,17 @@ def test_strided_and_integer_inputs_give_the_same_barrier_as_contiguous_floats()
     assert strided.evaluate(queries[:, 0]).h == expected.h
     assert strided.evaluate_many(queries.T).h[0] == expected.h
     assert fitted([[1, 0]], [[0, 0]]).evaluate([1, 0]).h == pytest.approx(-0.1, abs=1e-4)
+
+
+@pytest.mark.parametrize('weights', ['paper', 'positive'])
+def test_translating_the_whole_scene_far_from_the_origin_keeps_the_barrier(weights):
+    # The evaluation sums sum a k d and p sum a k separately, which must not lose precision in
+    # an odom frame kilometres from its origin.
+    points, velocities, query = random_scene(8)
+    offset = np.array([3000.0, -2000.0])
+    near = fitted(points, velocities, nugget=1e-3, weights=weights).evaluate(query)
+    far = fitted(points + offset, velocities, nugget=1e-3, weights=weights).evaluate(
+        query + offset)
+    assert far.h == pytest.approx(near.h, rel=1e-9, abs=1e-9)
+    np.testing.assert_allclose(far.grad, near.grad, rtol=1e-8, atol=1e-9)
+    assert far.dh_dt == pytest.approx(near.dh_dt, rel=1e-8, abs=1e-9)
