@@ -87,6 +87,28 @@ class FitStatus:
     message: str
 
 
+def fit_status(n_points, n_used, requested, used, term):
+    """The :class:`FitStatus` of a fit, with its message.
+
+    Parameters
+    ----------
+    n_points, n_used : int
+        Points given to ``fit`` and points carrying a weight (fewer after pruning).
+    requested, used : float
+        Diagonal term asked for and the one the factorisation needed [-].
+    term : str
+        Name of that term in the message (``'nugget'``, ``'noise'``).
+    """
+    raised = used > requested
+    notes = []
+    if raised:
+        notes.append(f'{term} raised to {used:.1e} for the factorisation')
+    if n_used < n_points:
+        notes.append(f'{n_points - n_used} of {n_points} points pruned for positive weights')
+    default = f'fitted {n_points} points' if n_points else 'no obstacle points'
+    return FitStatus(n_points, n_used, used, raised, '; '.join(notes) or default)
+
+
 def validate_points(points, name='points'):
     """Return ``points`` as a C-contiguous float64 (N, 2) array.
 

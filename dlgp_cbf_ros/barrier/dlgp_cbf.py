@@ -26,9 +26,10 @@ Numerics (see the README's Barrier section for the measurements behind each choi
 import numpy as np
 from numba import njit
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, no_constraint,
-                                       RowEvaluation, se_kernel, validate_fit_inputs)
-from dlgp_cbf_ros.barrier.linalg import cholesky_solve, cholesky_with_nugget
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
+                                       no_constraint, RowEvaluation, se_kernel,
+                                       validate_fit_inputs)
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, cholesky_with_nugget, require_factorised
 
 WEIGHT_MODES = ('positive', 'paper')
 MAX_NUGGET = 1.0
@@ -38,7 +39,7 @@ MAX_NUGGET = 1.0
 TABLE_COLUMNS = 6
 
 
-@njit('Tuple((int64[::1], float64[:, ::1], float64, boolean))'
+@njit('Tuple((float64[:, ::1], float64[:, ::1], float64, boolean))'
       '(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64, float64, boolean)',
       cache=True)
 def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
@@ -57,8 +58,8 @@ def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
 
     Returns
     -------
-    keep : ndarray of int, shape (n_used,)
-        Indices of the points that carry a weight.
+    kept_points : ndarray, shape (n_used, 2)
+        The points that carry a weight [m].
     table : ndarray, shape (n_used, 6)
         The evaluation table (see ``TABLE_COLUMNS``).
     used_nugget : float
@@ -71,7 +72,7 @@ def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
     while True:
         factor, used_nugget, factorised = cholesky_with_nugget(subset, nugget, max_nugget)
         if not factorised:
-            return keep, np.zeros((0, TABLE_COLUMNS)), used_nugget, False
+            return points, np.zeros((0, TABLE_COLUMNS)), used_nugget, False
         alpha = cholesky_solve(factor, np.ones(keep.shape[0]))
         if not positive_weights or alpha.min() > 0.0:
             break
@@ -102,7 +103,7 @@ def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
     z = (point_dot_velocity * products[:, 0] - vx * products[:, 1] - vy * products[:, 2]
          - x * products[:, 3] - y * products[:, 4] + products[:, 5])
     table[:, 5] = cholesky_solve(factor, z) - table[:, 5]
-    return keep, table, used_nugget, True
+    return kept_points, table, used_nugget, True
 
 
 @njit('Tuple((float64[::1], float64[:, ::1], float64[::1], boolean))'
@@ -242,28 +243,18 @@ class DLGPCBF(RowEvaluation):
             On wrong shapes or NaN / infinite values.
         """
         points, velocities = validate_fit_inputs(points, velocities)
-        count = len(points)
-        if count == 0:
+        used_nugget = self.nugget
+        if len(points) == 0:
             self._points = points
             self._table = np.zeros((0, TABLE_COLUMNS))
-            self._fit_status = FitStatus(0, 0, self.nugget, False, 'no obstacle points')
-            return self._fit_status
-        keep, table, used_nugget, factorised = _fit(
-            se_kernel(points, points, self.length_scale), points, velocities, self.nugget,
-            MAX_NUGGET, self.weights == 'positive')
-        if not factorised:
-            raise ValueError(f'kernel matrix is not positive semi-definite (nugget {used_nugget})')
-        self._points = points[keep]
-        self._table = table
-        pruned = count - len(keep)
-        raised = used_nugget > self.nugget
-        notes = []
-        if raised:
-            notes.append(f'nugget raised to {used_nugget:.1e} for the factorisation')
-        if pruned:
-            notes.append(f'{pruned} of {count} points pruned for positive weights')
-        self._fit_status = FitStatus(count, len(keep), used_nugget, bool(raised),
-                                     '; '.join(notes) or f'fitted {count} points')
+        else:
+            kept_points, table, used_nugget, factorised = _fit(
+                se_kernel(points, points, self.length_scale), points, velocities, self.nugget,
+                MAX_NUGGET, self.weights == 'positive')
+            require_factorised(factorised, used_nugget)
+            self._points, self._table = kept_points, table
+        self._fit_status = fit_status(len(points), len(self._points), self.nugget,
+                                      used_nugget, 'nugget')
         return self._fit_status
 
     def _evaluate_rows(self, positions):

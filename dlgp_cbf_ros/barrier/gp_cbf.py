@@ -18,8 +18,9 @@ both barriers.
 
 import numpy as np
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, FitStatus, no_constraint,
-                                       RowEvaluation, se_kernel, validate_fit_inputs)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
+                                       no_constraint, RowEvaluation, se_kernel,
+                                       validate_fit_inputs)
 from dlgp_cbf_ros.barrier.linalg import cholesky_solve, guarded_cholesky
 
 
@@ -103,17 +104,14 @@ class GPCBF(RowEvaluation):
         points, _ = validate_fit_inputs(points, velocities)
         self._points = points
         count = len(points)
+        used_noise = self.noise
         if count == 0:
             self._beta = np.zeros(0)
-            self._fit_status = FitStatus(0, 0, self.noise, False, 'no obstacle points')
-            return self._fit_status
-        factor, used_noise = guarded_cholesky(self._kernel(points, points), self.noise)
-        centred_labels = np.full(count, self.unsafe_label - self.prior_mean)
-        self._beta = cholesky_solve(factor, centred_labels)
-        raised = used_noise > self.noise
-        message = (f'noise raised to {used_noise:.1e} for the factorisation' if raised
-                   else f'fitted {count} points')
-        self._fit_status = FitStatus(count, count, used_noise, raised, message)
+        else:
+            factor, used_noise = guarded_cholesky(self._kernel(points, points), self.noise)
+            centred_labels = np.full(count, self.unsafe_label - self.prior_mean)
+            self._beta = cholesky_solve(factor, centred_labels)
+        self._fit_status = fit_status(count, count, self.noise, used_noise, 'noise')
         return self._fit_status
 
     def _evaluate_rows(self, positions):

@@ -129,6 +129,11 @@ def guarded_cholesky(kernel_matrix, nugget, max_nugget=1.0):
     """
     factor, used_nugget, factorised = cholesky_with_nugget(
         np.ascontiguousarray(kernel_matrix, dtype=float), float(nugget), float(max_nugget))
+    require_factorised(factorised, used_nugget)
+    return factor, used_nugget
+
+
+def require_factorised(factorised, used_nugget):
+    """Raise ``ValueError`` for the ``factorised`` flag of :func:`cholesky_with_nugget`."""
     if not factorised:
         raise ValueError(f'kernel matrix is not positive semi-definite (nugget {used_nugget})')
-    return factor, used_nugget
