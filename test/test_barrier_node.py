@@ -42,7 +42,8 @@ def odom_msg(seconds, pose=POSE):
 
 
 @pytest.fixture
-def harness(ros_context, executor, make_node):
+def harness(ros_context, executor, make_node, spin):
+    """Build a barrier node and a peer whose cell and odometry publishers it has matched."""
     def build(**parameters):
         overrides = [Parameter('leading_point_distance', value=LEADING)] + [
             Parameter(name, value=value) for name, value in parameters.items()]
@@ -54,12 +55,10 @@ def harness(ros_context, executor, make_node):
                                  RELIABLE_QOS)
         cells_pub = peer.create_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
         odom_pub = peer.create_publisher(Odometry, 'odom', 10)
+        for publisher in (cells_pub, odom_pub):
+            assert spin(executor, lambda: publisher.get_subscription_count() > 0)
         return node, peer, received, cells_pub, odom_pub
     return build
-
-
-def wait_for_match(spin, executor, node, publisher):
-    assert spin(executor, lambda: publisher.get_subscription_count() > 0)
 
 
 def expected_value(barrier, pose=POSE, points=CELLS, velocities=VELOCITIES):
@@ -85,9 +84,7 @@ def assert_constraint(msg, leading, value):
 
 
 def test_published_constraint_equals_core_evaluation(harness, executor, spin):
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
     cells_pub.publish(cells_msg(2.0))
     odom_pub.publish(odom_msg(2.0))
     assert spin(executor, lambda: len(received) == 1)
@@ -99,9 +96,7 @@ def test_published_constraint_equals_core_evaluation(harness, executor, spin):
 
 def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     pose = (0.6, 0.1, 0.0)
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='gp_cbf')
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='gp_cbf')
     cells_pub.publish(cells_msg(1.0))
     odom_pub.publish(odom_msg(1.0, pose))
     assert spin(executor, lambda: len(received) == 1)
@@ -111,9 +106,7 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
 
 
 def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
     odom_pub.publish(odom_msg(1.0))
     cells_pub.publish(cells_msg(1.1))
     assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
@@ -125,9 +118,7 @@ def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):
 
 
 def test_no_obstacle_cells_publish_an_empty_constraint(harness, executor, spin):
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact')
     cells_pub.publish(cells_msg(3.0, np.zeros((0, 2)), np.zeros((0, 2))))
     odom_pub.publish(odom_msg(3.0))
     assert spin(executor, lambda: len(received) == 1)
@@ -136,9 +127,7 @@ def test_no_obstacle_cells_publish_an_empty_constraint(harness, executor, spin):
 
 
 def test_latest_mode_publishes_nothing_for_stale_or_missing_cells(harness, executor, spin):
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='latest', input_timeout=0.5)
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='latest', input_timeout=0.5)
     odom_pub.publish(odom_msg(0.5))
     assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
     cells_pub.publish(cells_msg(1.0))
@@ -149,9 +138,7 @@ def test_latest_mode_publishes_nothing_for_stale_or_missing_cells(harness, execu
 
 
 def test_malformed_cells_are_dropped_and_the_node_keeps_working(harness, executor, spin):
-    node, _, received, cells_pub, odom_pub = harness(sync_mode='latest')
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='latest')
     bad = make_cloud(Header(stamp=sec_to_stamp(1.0), frame_id='odom'),
                      {'x': np.array([np.nan], dtype=np.float32),
                       'y': np.array([0.0], dtype=np.float32)})
@@ -164,12 +151,10 @@ def test_malformed_cells_are_dropped_and_the_node_keeps_working(harness, executo
 
 
 def test_field_is_published_as_an_occupancy_grid(harness, executor, spin):
-    node, peer, _, cells_pub, odom_pub = harness(sync_mode='exact', publish_field=True,
-                                                 field_size=4.0, field_resolution=0.5)
+    _, peer, _, cells_pub, odom_pub = harness(sync_mode='exact', publish_field=True,
+                                              field_size=4.0, field_resolution=0.5)
     fields = []
     peer.create_subscription(OccupancyGrid, 'barrier/field', fields.append, MAP_QOS)
-    wait_for_match(spin, executor, node, cells_pub)
-    wait_for_match(spin, executor, node, odom_pub)
     cells_pub.publish(cells_msg(1.0))
     odom_pub.publish(odom_msg(1.0))
     assert spin(executor, lambda: len(fields) == 1)
