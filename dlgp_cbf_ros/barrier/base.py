@@ -88,7 +88,7 @@ class FitStatus:
 
 
 def fit_status(n_points, n_used, requested, used, term):
-    """The :class:`FitStatus` of a fit, with its message.
+    """Return the :class:`FitStatus` of a fit, with its message.
 
     Parameters
     ----------
