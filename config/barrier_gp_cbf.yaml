@@ -3,7 +3,8 @@ barrier_node:
   ros__parameters:
     barrier: gp_cbf
     gp_length_scale: 0.17
-    gp_noise: 1.0e-2
+    # Noise variance sigma_y^2 = (1e-2)^2: the authors' code adds sigma_y**2 with sigma_y = 1e-2.
+    gp_noise: 1.0e-4
     robot_radius: 0.1
     # Published QP row grad_h . u + gamma h - c >= 0: published here as dh_dt = -c.
     motion_bound: 0.4

@@ -19,7 +19,7 @@ def test_mean_matches_sklearn_with_prior_mean_one_and_unsafe_labels():
     cbf = GPCBF()
     cbf.fit(points)
     queries = np.random.default_rng(0).uniform(-1, 1, size=(25, 2))
-    reference = GaussianProcessRegressor(kernel=RBF(0.17), alpha=1e-2, optimizer=None,
+    reference = GaussianProcessRegressor(kernel=RBF(0.17), alpha=1e-4, optimizer=None,
                                          normalize_y=False).fit(points, np.full(len(points), -2.0))
     expected = 1.0 + reference.predict(queries) - 0.1
     np.testing.assert_allclose(cbf.evaluate_many(queries).h, expected, rtol=1e-9)

@@ -29,7 +29,7 @@ from numba import njit
 from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
                                        no_constraint, RowEvaluation, se_kernel,
                                        validate_fit_inputs)
-from dlgp_cbf_ros.barrier.linalg import cholesky_solve, cholesky_with_nugget, require_factorised
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, require_factorised, unit_label_weights
 
 WEIGHT_MODES = ('positive', 'paper')
 MAX_NUGGET = 1.0
@@ -67,20 +67,10 @@ def _fit(kernel, points, velocities, nugget, max_nugget, positive_weights):
     factorised : bool
         False if the kernel matrix could not be factorised (not PSD).
     """
-    keep = np.arange(points.shape[0])
-    subset = kernel
-    while True:
-        factor, used_nugget, factorised = cholesky_with_nugget(subset, nugget, max_nugget)
-        if not factorised:
-            return points, np.zeros((0, TABLE_COLUMNS)), used_nugget, False
-        alpha = cholesky_solve(factor, np.ones(keep.shape[0]))
-        if not positive_weights or alpha.min() > 0.0:
-            break
-        # (K + nugget I) a = 1 with K > 0 elementwise rules out a <= 0 everywhere, so at least
-        # one point survives and the loop ends.
-        survivors = np.flatnonzero(alpha > 0.0)
-        keep = keep[survivors]
-        subset = np.ascontiguousarray(subset[survivors][:, survivors])
+    keep, subset, factor, alpha, used_nugget, factorised = unit_label_weights(
+        kernel, nugget, max_nugget, positive_weights)
+    if not factorised:
+        return points, np.zeros((0, TABLE_COLUMNS)), used_nugget, False
     kept_points = points[keep]
     kept_velocities = velocities[keep]
     x, y = kept_points[:, 0], kept_points[:, 1]

@@ -34,7 +34,8 @@ class GPCBF(RowEvaluation):
     signal_std : float
         Kernel amplitude sigma_f [-] (published: 1).
     noise : float
-        Observation noise variance added to K's diagonal [-] (published: 1e-2).
+        Observation noise variance sigma_y^2 added to K's diagonal [-] (published: 1e-4, from
+        the authors' hyperparameters [l, sigma_f, sigma_y] = [0.17, 1, 1e-2]).
     prior_mean : float
         Constant prior mean m, the "safe" value far from data [-] (published: 1).
     unsafe_label : float
@@ -51,7 +52,7 @@ class GPCBF(RowEvaluation):
         If a parameter is out of range.
     """
 
-    def __init__(self, length_scale=0.17, signal_std=1.0, noise=1e-2, prior_mean=1.0,
+    def __init__(self, length_scale=0.17, signal_std=1.0, noise=1e-4, prior_mean=1.0,
                  unsafe_label=-1.0, robot_radius=0.1, motion_bound=0.4):
         for name, value in (('length_scale', length_scale), ('signal_std', signal_std)):
             if not (np.isfinite(value) and value > 0):

@@ -117,6 +117,54 @@ def cholesky_solve(factor, rhs):
     return solution
 
 
+@njit('Tuple((int64[::1], float64[:, ::1], float64[:, ::1], float64[::1], float64, boolean))'
+      '(float64[:, ::1], float64, float64, boolean)', cache=True)
+def unit_label_weights(kernel_matrix, nugget, max_nugget, positive_weights):
+    """GP weights a = (K + nugget I)^-1 1 of unit labels, optionally pruned to positive ones.
+
+    With ``positive_weights``, points whose weight is not positive are dropped and the system
+    is solved again on the rest until every weight is positive. (K + nugget I) a = 1 with
+    K > 0 elementwise rules out a <= 0 everywhere, so at least one point survives.
+
+    Parameters
+    ----------
+    kernel_matrix : ndarray, shape (N, N)
+        Kernel matrix without nugget [-], entries > 0; not modified.
+    nugget, max_nugget : float
+        Requested and largest diagonal term [-] (see :func:`cholesky_with_nugget`).
+    positive_weights : bool
+        Prune until every weight is positive.
+
+    Returns
+    -------
+    keep : ndarray of int64, shape (n_used,)
+        Indices of the points that carry a weight.
+    subset : ndarray, shape (n_used, n_used)
+        The kernel matrix of those points (without nugget).
+    factor : ndarray, shape (n_used, n_used)
+        Cholesky factor of ``subset + used_nugget * I``.
+    weights : ndarray, shape (n_used,)
+        a on the kept points.
+    used_nugget : float
+        Diagonal term of the last factorisation [-].
+    factorised : bool
+        False if the matrix could not be factorised (not PSD); the other outputs are then
+        placeholders.
+    """
+    keep = np.arange(kernel_matrix.shape[0])
+    subset = kernel_matrix
+    while True:
+        factor, used_nugget, factorised = cholesky_with_nugget(subset, nugget, max_nugget)
+        if not factorised:
+            return keep, subset, factor, np.zeros(0), used_nugget, False
+        weights = cholesky_solve(factor, np.ones(keep.shape[0]))
+        if not positive_weights or weights.min() > 0.0:
+            return keep, subset, factor, weights, used_nugget, True
+        survivors = np.flatnonzero(weights > 0.0)
+        keep = keep[survivors]
+        subset = np.ascontiguousarray(subset[survivors][:, survivors])
+
+
 def guarded_cholesky(kernel_matrix, nugget, max_nugget=1.0):
     """:func:`cholesky_with_nugget` for Python callers: returns ``(factor, used_nugget)``.
 

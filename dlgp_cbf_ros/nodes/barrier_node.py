@@ -16,8 +16,8 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
-from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
-from dlgp_cbf_ros.barrier.sampling import STRATEGIES, downsample, gp_cbf_samples
+from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
+from dlgp_cbf_ros.barrier.sampling import STRATEGIES
 from dlgp_cbf_ros.nodes.common import (MAP_QOS, sensor_qos, ParamSpec, STAGE_QOS,
                                        declare_parameters, make_cloud, make_status, read_cloud,
                                        run_node, stamp_key, stamp_to_sec, yaw_of)
@@ -27,7 +27,7 @@ CELL_FIELDS = ('x', 'y', 'vx', 'vy')
 CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 
 PARAMETERS = (
-    ParamSpec('barrier', 'dlgp_cbf', 'Barrier function', choices=('dlgp_cbf', 'gp_cbf')),
+    ParamSpec('barrier', 'dlgp_cbf', 'Barrier function', choices=BARRIERS),
     ParamSpec('sync_mode', 'exact', 'exact: pair cells and odometry by identical stamps; '
               'latest: evaluate every odometry message with the newest fit',
               choices=('exact', 'latest')),
@@ -48,8 +48,16 @@ PARAMETERS = (
               choices=STRATEGIES),
     ParamSpec('voxel_size', 0.2, 'DLGP-CBF downsampling voxel edge', 0.01, 10.0, unit='m'),
     ParamSpec('max_points', 30, 'DLGP-CBF downsampling cap (nearest to the robot)', 1, 5000),
+    ParamSpec('plus_length_scale', 0.01, 'DLGP-CBF+ exponential kernel length (smooth-min '
+              'temperature)', 0.001, 10.0, unit='m'),
+    ParamSpec('footprint_radius', 0.124, 'DLGP-CBF+ radius of the disc around the leading '
+              "point kept clear (the launcher sets the robot model's)", 0.0, 5.0, unit='m'),
+    ParamSpec('safety_margin', 0.1, 'DLGP-CBF+ clearance between that disc and the obstacle '
+              'cells: h = 0 at footprint_radius + safety_margin from them', 0.0, 5.0, unit='m'),
+    ParamSpec('plus_nugget', 1e-6, 'DLGP-CBF+ term added to the diagonal of K', 0.0, 1.0),
     ParamSpec('gp_length_scale', 0.17, 'GP-CBF kernel length scale', 0.01, 100.0, unit='m'),
-    ParamSpec('gp_noise', 1e-2, 'GP-CBF noise on the diagonal of K', 0.0, 1.0),
+    ParamSpec('gp_noise', 1e-4, 'GP-CBF noise variance sigma_y^2 on the diagonal of K', 0.0,
+              1.0),
     ParamSpec('robot_radius', 0.1, 'GP-CBF robot radius subtracted from the mean', 0.0, 5.0,
               unit='m'),
     ParamSpec('motion_bound', 0.4, 'GP-CBF constant bound c for obstacle motion, published as '
@@ -68,15 +76,6 @@ PARAMETERS = (
 
 DESCRIPTION = ('Fits the DLGP-CBF (or GP-CBF) barrier on obstacle_cells and publishes h, grad h '
                'and dh/dt at the virtual leading point on barrier/constraint.')
-
-
-def make_barrier(params):
-    """Build the barrier object selected by the ``barrier`` parameter."""
-    if params.barrier == 'gp_cbf':
-        return GPCBF(length_scale=params.gp_length_scale, noise=params.gp_noise,
-                     robot_radius=params.robot_radius, motion_bound=params.motion_bound)
-    return DLGPCBF(length_scale=params.length_scale, c_s=params.c_s, d_shift=params.d_shift,
-                   nugget=params.nugget, weights=params.weights)
 
 
 def field_occupancy(h, h_max):
@@ -199,15 +198,7 @@ class BarrierNode(Node):
                       'nugget': float(fit.nugget)})
 
     def _fit(self, points, velocities, robot, header):
-        if self.params.barrier == 'gp_cbf':
-            samples = gp_cbf_samples(points, robot, self.params.sensing_distance,
-                                     self.params.d_sample)
-            self.barrier.fit(samples)
-        else:
-            selected, selected_velocities = downsample(
-                points, velocities, robot, self.params.downsample_strategy,
-                self.params.voxel_size, self.params.max_points)
-            self.barrier.fit(selected, selected_velocities)
+        self.barrier.fit(*training_set(self.params, points, velocities, robot))
         if self.field_pub is not None:
             self._publish_field(robot, header)
 

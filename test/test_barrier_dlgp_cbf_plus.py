@@ -1,0 +1,135 @@
+"""DLGP-CBF+: h is a distance with its zero at radius + margin; exact derivatives; bad input."""
+
+import numpy as np
+import pytest
+
+from dlgp_cbf_ros.barrier import BarrierStatus
+from dlgp_cbf_ros.barrier.configured import load_barrier_config, make_barrier, training_set
+from dlgp_cbf_ros.barrier.dlgp_cbf_plus import DLGPCBFPlus
+
+
+def wall(x0, x1, y, spacing=0.1):
+    xs = np.arange(x0, x1 + 1e-9, spacing)
+    return np.column_stack([xs, np.full(len(xs), y)])
+
+
+def random_cells(seed, count=30):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.0, 1.0, size=(count, 2)), rng.normal(scale=0.5, size=(count, 2))
+
+
+def test_one_cell_gives_the_distance_minus_radius_and_margin():
+    cbf = DLGPCBFPlus(robot_radius=0.12, safety_margin=0.1, nugget=0.0)
+    cbf.fit([[1.0, 2.0]])
+    for distance in (0.05, 0.22, 1.0, 30.0):
+        value = cbf.evaluate([1.0 + distance, 2.0])
+        assert value.h == pytest.approx(distance - 0.22, abs=1e-12)
+        np.testing.assert_allclose(value.grad, [1.0, 0.0], atol=1e-12)
+
+
+def test_h_stays_between_the_smooth_minimum_bounds_for_any_layout():
+    points, _ = random_cells(3)
+    cbf = DLGPCBFPlus(length_scale=0.05)
+    cbf.fit(points)
+    queries = np.random.default_rng(4).uniform(-2.0, 2.0, size=(200, 2))
+    h = cbf.evaluate_many(queries).h + cbf.zero_distance
+    nearest = np.min(np.linalg.norm(queries[:, None] - cbf.points[None], axis=2), axis=1)
+    weights = cbf.weights
+    assert np.all(weights > 0)
+    assert np.all(h >= nearest - 0.05 * np.log(weights.sum()) - 1e-12)
+    assert np.all(h <= nearest - 0.05 * np.log(weights.min()) + 1e-12)
+
+
+def test_gap_wider_than_twice_the_zero_distance_stays_open_on_its_midline():
+    cbf = DLGPCBFPlus()
+    for excess, is_open in ((0.05, True), (-0.05, False)):
+        gap = 2 * cbf.zero_distance + excess
+        cbf.fit(np.vstack([wall(-1.0, 1.0, gap / 2), wall(-1.0, 1.0, -gap / 2)]))
+        assert (cbf.evaluate([0.05, 0.0]).h > 0) is is_open
+
+
+def test_gradient_has_unit_length_far_away_and_never_saturates():
+    cbf = DLGPCBFPlus()
+    cbf.fit(wall(-1.0, 1.0, 0.0))
+    near, far = cbf.evaluate([0.03, 0.5]), cbf.evaluate([0.03, 40.0])
+    assert np.linalg.norm(far.grad) == pytest.approx(1.0, abs=1e-3)
+    # Far away every cell is nearly as near as the nearest: h + R falls short of the distance
+    # by at most l log(sum a) (the smooth-minimum bound), never more.
+    assert 40.0 - cbf.length_scale * np.log(cbf.weights.sum()) <= far.h + cbf.zero_distance
+    assert far.h + cbf.zero_distance <= 40.0
+    assert near.grad[1] > 0.99
+
+
+def test_gradient_matches_central_differences():
+    points, velocities = random_cells(5)
+    cbf = DLGPCBFPlus(length_scale=0.1)
+    cbf.fit(points, velocities)
+    query, step = np.array([1.4, 0.3]), 1e-6
+    numeric = [(cbf.evaluate(query + step * e).h - cbf.evaluate(query - step * e).h)
+               / (2 * step) for e in np.eye(2)]
+    np.testing.assert_allclose(cbf.evaluate(query).grad, numeric, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize('length_scale', [0.02, 0.1, 0.5])
+def test_dh_dt_matches_finite_differences_when_cells_move_apart(length_scale):
+    points, velocities = random_cells(6)
+    query, step = np.array([1.3, -0.4]), 1e-6
+    cbf = DLGPCBFPlus(length_scale=length_scale)
+    cbf.fit(points, velocities)
+    analytic = cbf.evaluate(query).dh_dt
+    ahead, behind = DLGPCBFPlus(length_scale=length_scale), DLGPCBFPlus(length_scale=length_scale)
+    ahead.fit(points + step * velocities)
+    behind.fit(points - step * velocities)
+    numeric = (ahead.evaluate(query).h - behind.evaluate(query).h) / (2 * step)
+    assert analytic == pytest.approx(numeric, rel=1e-6, abs=1e-9)
+
+
+def test_rigid_translation_gives_minus_grad_h_dot_v():
+    points, _ = random_cells(7)
+    velocity = np.array([0.3, -0.2])
+    cbf = DLGPCBFPlus(length_scale=0.1)
+    cbf.fit(points, np.tile(velocity, (len(points), 1)))
+    value = cbf.evaluate([0.2, 1.6])
+    assert value.dh_dt == pytest.approx(-value.grad @ velocity, abs=1e-12)
+
+
+def test_no_cells_means_no_constraint():
+    cbf = DLGPCBFPlus()
+    cbf.fit(np.zeros((0, 2)))
+    value = cbf.evaluate([0.0, 0.0])
+    assert value.status is BarrierStatus.NO_CONSTRAINT and value.h == np.inf
+
+
+def test_a_query_on_a_cell_is_finite():
+    cbf = DLGPCBFPlus()
+    cbf.fit(wall(0.0, 0.5, 0.0))
+    value = cbf.evaluate([0.2, 0.0])
+    assert np.isfinite(value.h) and np.all(np.isfinite(value.grad))
+    assert value.h < -cbf.zero_distance + 0.01
+
+
+@pytest.mark.parametrize('kwargs', [{'length_scale': 0.0}, {'length_scale': np.nan},
+                                    {'robot_radius': -0.1}, {'safety_margin': np.inf},
+                                    {'nugget': -1e-6}])
+def test_out_of_range_parameters_are_rejected(kwargs):
+    with pytest.raises(ValueError):
+        DLGPCBFPlus(**kwargs)
+
+
+@pytest.mark.parametrize('points, velocities', [
+    ([[0.0, np.nan]], None), ([[0.0, 1.0, 2.0]], None), ([[0.0, 1.0]], [[0.0, 1.0], [1.0, 2.0]]),
+])
+def test_malformed_fit_input_is_a_value_error(points, velocities):
+    with pytest.raises(ValueError):
+        DLGPCBFPlus().fit(points, velocities)
+
+
+def test_packaged_configuration_puts_h_zero_at_footprint_plus_margin():
+    params = load_barrier_config('dlgp_cbf_plus')
+    cbf = make_barrier(params)
+    assert cbf.zero_distance == pytest.approx(params.footprint_radius + params.safety_margin)
+    cells = wall(-2.0, 2.0, 1.0, spacing=0.05)
+    selected, velocities = training_set(params, cells, np.zeros_like(cells), [0.0, 0.0])
+    assert len(selected) == params.max_points
+    cbf.fit(selected, velocities)
+    assert cbf.evaluate([0.0, 1.0 - cbf.zero_distance]).h == pytest.approx(0.0, abs=0.01)
