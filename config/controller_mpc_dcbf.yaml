@@ -1,4 +1,5 @@
-# MPC-DCBF baseline (Jian et al.) as published: N = 25, T = 0.1 s, gamma = 0.3, IPOPT
+# MPC-DCBF baseline (Jian et al.) as published: N = 24 steps (their N = 25 has a 25th step that
+# enters no cost and no constraint), T = 0.1 s, gamma = 0.3, IPOPT
 # max_iter 2000; v in [0.1, 1.2] and |w| <= 1.2 clipped to the robot limits (launcher preset).
 # It consumes tracked_obstacles (ellipses) instead of barrier/constraint.
 controller_node:
@@ -12,10 +13,23 @@ controller_node:
     control_period: 0.05
     odom_timeout: 0.5
     constraint_timeout: 0.5
-    mpc_horizon: 25
+    mpc_horizon: 24
     mpc_time_step: 0.1
     mpc_gamma: 0.3
     mpc_safe_distance: 0.15   # TurtleBot3 Burger radius ~0.105 m + margin (Jackal used 0.5)
     mpc_max_obstacles: 8
     mpc_reference_spacing: 0.1
     mpc_max_iter: 2000
+    # Reference path: goal = the straight start-goal line (Table I); planner = a path planned
+    # on map_topic (launch_all --nominal planner; dlgp_cbf_ros/control/planner.py).
+    nominal: goal
+    map_topic: obstacle_memory
+    map_timeout: 1.0
+    occupied_threshold: 50
+    footprint_radius: 0.124   # Burger; the launcher sets the world's robot model
+    planner_margin: 0.1
+    planner_clearance_distance: 0.3
+    planner_period: 0.2
+    planner_lookahead: 0.5
+    planner_hysteresis: 0.25
+    planner_mover_speed: 0.1   # tracked movers this fast are left to the DCBF ellipse rows

@@ -43,6 +43,16 @@ def test_references_follow_the_start_goal_line_at_the_spacing_and_stop_at_the_go
     assert abs(reference[0, 2] - 3.0) <= math.pi  # unwrapped near the robot's heading
 
 
+def test_references_begin_at_the_path_point_nearest_to_the_robot():
+    start, goal = np.array([0.0, 0.0]), np.array([1.05, 0.0])
+    ahead = reference_points(np.array([0.37, -0.2, 0.0]), goal, start, 3, 0.1)
+    np.testing.assert_allclose(ahead[:, 0], [0.4, 0.5, 0.6])
+    behind = reference_points(np.array([0.33, 0.2, 0.0]), goal, start, 3, 0.1)
+    np.testing.assert_allclose(behind[:, 0], [0.3, 0.4, 0.5])
+    at_the_end = reference_points(np.array([1.04, 0.0, 0.0]), goal, start, 2, 0.1)
+    np.testing.assert_allclose(at_the_end[:, 0], [1.05, 1.05])  # the goal is nearer than 1.0
+
+
 def test_closed_loop_reaches_the_goal_around_an_obstacle_within_the_bounds(mpc):
     mpc.reset()
     pose, goal = np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0])

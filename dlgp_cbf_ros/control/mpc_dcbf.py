@@ -2,24 +2,33 @@
 
 Nonlinear MPC on the unicycle x = (p_x, p_y, theta), Euler step T, horizon N:
 
-    minimise   sum_{i<N} 0.1 e_i^T Q_i e_i + u_i^T R u_i + e_N^T Q_N e_N,   e_i = x_i - r_i
+    minimise   sum_{i<=N} 0.1 e_i^T Q_i e_i + sum_{i<N} u_i^T R u_i + e_N^T Q_T e_N,
+               e_i = x_i - r_i
     subject to x_{i+1} = x_i + T (v_i cos th_i, v_i sin th_i, w_i),   x_0 = current pose
                v_low <= v_i <= v_high,   |w_i| <= w_high
                h(x_{k+1}, ob_j(k+1)) >= (1 - gamma) h(x_k, ob_j(k))   for every k < N, slot j
 
 with Q_i = diag(1 + 0.05 i, 1 + 0.05 i, 0.02 + 0.005 i), R = diag(0.1, 0.02),
-Q_N = 5 diag(1, 1, 0.02) and the ellipse barrier
+Q_T = 5 diag(1, 1, 0.02) and the ellipse barrier
 h(x, ob) = b (sqrt((x'/a)^2 + (y'/b)^2) - 1) - safe_distance, (x', y') the robot position in the
-ellipse frame. ob_j(k) is ellipse j predicted to time t + k T with its tracked velocity and
-acceleration, so every state is paired with the prediction for its own instant (the published
-code is one step off). The references r_i are consecutive points, ``reference_spacing`` apart,
-of the straight path from the start to the goal, beginning at the point nearest to the robot.
+ellipse frame. The published code sets N = 25 but its last input and state enter no cost and no
+barrier row, so it optimises 24 steps: N = 24 here is the same problem (the terminal state
+carries its stage weight and Q_T, as published). ob_j(k) is ellipse j predicted to time t + k T
+with its tracked velocity and acceleration, so every state is paired with the prediction for its
+own instant (the published code is one step off). The references r_i are consecutive points,
+``reference_spacing`` apart, of the straight path from the start to the goal, beginning at the
+point nearest to the robot; with the planner nominal, of the planned path instead
+(:func:`path_reference_points`; the straight path is its two-point case), at most
+``v_high T`` apart so that the reference moves no faster than the robot can.
 
 The NLP is built once for ``max_obstacles`` ellipse slots; unused slots hold an ellipse parked
 far from the robot, whose rows are then inactive. The pose, references and ellipses are NLP
 parameters and the bounds are numeric, so nothing is rebuilt between steps. IPOPT is warm
-started from the previous solution shifted by one step. When IPOPT fails, the previous plan is
-shifted and its next input used (as published); once it is used up the robot brakes.
+started from the previous solution shifted by one step; a cold start (first call, after a reset
+or a failure) holds the pose with zero input, which satisfies the dynamics and every barrier row
+with h >= 0 (the published code starts every solve from all-zero variables). When IPOPT fails,
+the previous plan is shifted and its next input used (as published); once it is used up the robot
+brakes.
 """
 
 import math
@@ -47,7 +56,7 @@ class MPCSettings:
     Attributes
     ----------
     horizon : int
-        N, number of steps.
+        N, number of steps (the published N = 25 is 24 steps and an unused one).
     time_step : float
         T, Euler step [s].
     gamma : float
@@ -76,7 +85,7 @@ class MPCSettings:
         IPOPT acceptable tolerance.
     """
 
-    horizon: int = 25
+    horizon: int = 24
     time_step: float = 0.1
     gamma: float = 0.3
     safe_distance: float = 0.15
@@ -232,20 +241,70 @@ def reference_points(pose, goal, path_start, count, spacing):
     ndarray, shape (count, 3)
         Positions and the path heading, unwrapped to within pi of the robot's heading.
     """
-    direction = goal - path_start
-    length = float(np.hypot(*direction))
-    if length > 0.0:
-        unit = direction / length
-        progress = float(np.clip((pose[:2] - path_start) @ unit, 0.0, length))
-        first = math.floor(progress / spacing)
-        distances = np.minimum((first + np.arange(count)) * spacing, length)
-        positions = path_start + distances[:, None] * unit
-        heading = math.atan2(unit[1], unit[0])
+    return path_reference_points(pose, np.array([path_start, goal]), count, spacing)
+
+
+def path_reference_points(pose, path, count, spacing):
+    """Consecutive points, ``spacing`` apart along the polyline ``path``, ahead of the robot.
+
+    The first point is the path point nearest to the robot's projection on the path (its
+    nearest point); the last one repeats the end of the path. A two-point path is the straight
+    reference of :func:`reference_points`.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (3,)
+        Robot pose [m, m, rad].
+    path : ndarray, shape (K, 2), K >= 1
+        Polyline vertices [m], e.g. a planned path ending at (or toward) the goal.
+    count : int
+        Number of points (N + 1).
+    spacing : float
+        [m].
+
+    Returns
+    -------
+    ndarray, shape (count, 3)
+        Positions and the heading of the path segment each lies on, unwrapped along the path
+        and starting within pi of the robot's heading.
+    """
+    starts, units, lengths = [], [], []
+    for start, end in zip(path[:-1], path[1:]):
+        direction = end - start
+        length = float(np.hypot(*direction))
+        if length > 0.0:
+            starts.append(start)
+            units.append(direction / length)
+            lengths.append(length)
+    if not lengths:
+        positions = np.repeat(path[-1][None, :], count, axis=0)
+        headings = np.full(count, pose[2])
     else:
-        positions = np.repeat(goal[None, :], count, axis=0)
-        heading = pose[2]
-    heading = pose[2] + math.remainder(heading - pose[2], 2.0 * math.pi)
-    return np.column_stack([positions, np.full(count, heading)])
+        offsets = np.concatenate([[0.0], np.cumsum(lengths)])
+        best = None
+        for index, (start, unit, length) in enumerate(zip(starts, units, lengths)):
+            along = float(np.clip((pose[:2] - start) @ unit, 0.0, length))
+            miss = float(np.hypot(*(pose[:2] - (start + along * unit))))
+            if best is None or miss < best[0]:
+                best = (miss, offsets[index] + along)
+        progress, total = best[1], offsets[-1]
+        below = math.floor(progress / spacing)
+        # The nearer of the path points just behind and just ahead (the last one is the end).
+        first = below + int(min((below + 1) * spacing, total) - progress
+                            < progress - below * spacing)
+        distances = np.minimum((first + np.arange(count)) * spacing, total)
+        segment = np.clip(np.searchsorted(offsets, distances, side='right') - 1, 0,
+                          len(lengths) - 1)
+        directions = np.array([math.atan2(unit[1], unit[0]) for unit in units])
+        starts, units = np.array(starts), np.array(units)
+        positions = starts[segment] + (distances - offsets[segment])[:, None] * units[segment]
+        headings = directions[segment]
+        turns = np.concatenate([[0.0], [math.remainder(turn, 2.0 * math.pi)
+                                        for turn in np.diff(headings)]])
+        headings = headings[0] + np.cumsum(turns)
+    headings = headings - headings[0] + (
+        pose[2] + math.remainder(headings[0] - pose[2], 2.0 * math.pi))
+    return np.column_stack([positions, headings])
 
 
 class MPCDCBF:
@@ -280,10 +339,11 @@ class MPCDCBF:
         ellipses = casadi.SX.sym('ob', _ELLIPSE_PARAMS, slots * (steps + 1))
         cost = 0
         dynamics, barriers = [], []
-        for i in range(steps):
+        for i in range(steps + 1):
             weight = casadi.diag(casadi.DM([1.0 + 0.05 * i, 1.0 + 0.05 * i, 0.02 + 0.005 * i]))
             error = states[:, i] - reference[:, i]
             cost += 0.1 * casadi.mtimes([error.T, weight, error])
+        for i in range(steps):
             cost += 0.1 * inputs[0, i] ** 2 + 0.02 * inputs[1, i] ** 2
             heading = states[2, i]
             step = casadi.vertcat(inputs[0, i] * casadi.cos(heading),
@@ -310,7 +370,7 @@ class MPCDCBF:
         solver = casadi.nlpsol('mpc_dcbf', 'ipopt', problem, options)
         return solver, 3 * (steps + 1)
 
-    def solve(self, pose, goal, tracks, path_start=None):
+    def solve(self, pose, goal, tracks, path_start=None, path=None):
         """Compute the next unicycle command.
 
         Parameters
@@ -323,6 +383,8 @@ class MPCDCBF:
             Tracked ellipses (columns ``TRACK_FIELDS``) at the same instant.
         path_start : array_like, shape (2,), optional
             Start of the straight reference path (default: the current position).
+        path : array_like, shape (K, 2), optional
+            Reference path instead of the straight one (e.g. planned around obstacles) [m].
 
         Returns
         -------
@@ -342,6 +404,12 @@ class MPCDCBF:
         if goal.shape != (2,) or start.shape != (2,) or not (
                 np.all(np.isfinite(goal)) and np.all(np.isfinite(start))):
             raise ValueError('goal and path_start must be finite arrays of shape (2,)')
+        if path is not None:
+            path = np.asarray(path, dtype=float)
+            if path.ndim != 2 or path.shape[1] != 2 or len(path) == 0 or not np.all(
+                    np.isfinite(path)):
+                raise ValueError(f'path must be a finite (K >= 1, 2) array, got shape '
+                                 f'{path.shape}')
         prediction = predict_ellipses(tracks, settings.horizon + 1, settings.time_step)
         barrier_now = np.array([ellipse_barrier(pose[:2], ellipse[0], settings.safe_distance)
                                 for ellipse in prediction])
@@ -353,15 +421,23 @@ class MPCDCBF:
             return (0.0, 0.0), MPCStatus(SOLVED, 'goal reached', '', 0, 0.0, min_barrier,
                                          len(order), True)
 
-        reference = reference_points(pose, goal, start, settings.horizon + 1,
-                                     settings.reference_spacing)
+        if path is None:
+            reference = reference_points(pose, goal, start, settings.horizon + 1,
+                                         settings.reference_spacing)
+        else:
+            # A planned path bends: its reference advances at most at the robot's top speed,
+            # so that the MPC follows it rather than cutting its corners (the straight
+            # reference keeps the published spacing).
+            spacing = min(settings.reference_spacing,
+                          settings.speed_bounds[2] * settings.time_step)
+            reference = path_reference_points(pose, path, settings.horizon + 1, spacing)
         slots = np.empty((settings.max_obstacles, settings.horizon + 1, _ELLIPSE_PARAMS))
         slots[:] = [pose[0] + PARKING_DISTANCE, pose[1], 1.0, 1.0, 0.0]
         slots[:len(order)] = prediction[order]
         # casadi.vec stacks columns: both layouts are row-major (step, value) in numpy.
         parameters = np.concatenate([reference.reshape(-1), slots.reshape(-1)])
         lower, upper = self._bounds(pose, distance)
-        initial = self._initial_guess(pose, reference)
+        initial = self._initial_guess(pose)
         arguments = {'x0': initial, 'p': parameters, 'lbx': lower, 'ubx': upper,
                      'lbg': self._lbg, 'ubg': self._ubg}
         if self._warm_lam_g is not None:
@@ -407,11 +483,16 @@ class MPCDCBF:
         lower[:3] = upper[:3] = pose
         return lower, upper
 
-    def _initial_guess(self, pose, reference):
-        """Previous solution shifted by one step, or the reference with zero input."""
+    def _initial_guess(self, pose):
+        """Previous solution shifted by one step, or the pose held with zero input.
+
+        Starting from the reference instead puts the states inside every ellipse on the path,
+        from which IPOPT may declare a feasible problem infeasible.
+        """
         settings = self.settings
         if self._warm_x is None:
-            return np.concatenate([reference.reshape(-1), np.zeros(2 * settings.horizon)])
+            return np.concatenate([np.tile(pose, settings.horizon + 1),
+                                   np.zeros(2 * settings.horizon)])
         states = self._warm_x[:self._num_states].reshape(settings.horizon + 1, 3)
         inputs = self._warm_x[self._num_states:].reshape(settings.horizon, 2)
         states = np.vstack([states[1:], states[-1:]])
