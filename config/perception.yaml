@@ -24,6 +24,7 @@ perception_node:
     max_misses: 5
     max_tracks: 128
     velocity_significance: 2.5
+    velocity_window: 1.0
     jerk_noise_density: 0.05
     shape_noise_density: 0.01
     theta_noise_density: 0.1
@@ -36,3 +37,12 @@ perception_node:
     max_pose_extrapolation: 0.0
     odom_timeout: 0.5
     max_pending_scans: 5
+    # Published cell points: the mean of the returns in each cell (the paper profile: centres).
+    cell_points: mean_return
+    # Obstacle memory (on: the safe choice; config/profile_paper.yaml turns it off for Table I).
+    memory: true
+    memory_timeout: 10.0
+    memory_blind_timeout: 60.0
+    memory_max_travel: 10.0
+    memory_track_timeout: 2.0
+    memory_track_max_std: 0.5

@@ -21,18 +21,20 @@ OBSTACLE = Circle((2.0, 0.0), 0.3)
 class Harness:
     """Test peer: publishes scan/odom, records every output of the perception node."""
 
-    def __init__(self, executor, make_node, spin, sync_mode):
-        self.node = PerceptionNode(
-            context=executor.context,
-            parameter_overrides=[Parameter('sync_mode', value=sync_mode)])
+    def __init__(self, executor, make_node, spin, sync_mode, **parameters):
+        overrides = [Parameter(name, value=value)
+                     for name, value in {'sync_mode': sync_mode, **parameters}.items()]
+        self.node = PerceptionNode(context=executor.context, parameter_overrides=overrides)
         executor.add_node(self.node)
         self.peer = make_node('perception_test_peer')
         self.executor, self.spin = executor, spin
         self.scan_pub = self.peer.create_publisher(LaserScan, 'scan', 10)
         self.odom_pub = self.peer.create_publisher(Odometry, 'odom', 10)
-        self.received = {name: [] for name in ('grid', 'cells', 'tracks', 'markers', 'diag')}
+        self.received = {name: [] for name in ('grid', 'memory', 'cells', 'tracks', 'markers',
+                                               'diag')}
         for name, kind, topic, qos in (
                 ('grid', OccupancyGrid, 'obstacle_grid', MAP_QOS),
+                ('memory', OccupancyGrid, 'obstacle_memory', MAP_QOS),
                 ('cells', PointCloud2, 'obstacle_cells', RELIABLE_QOS),
                 ('tracks', PointCloud2, 'tracked_obstacles', RELIABLE_QOS),
                 ('markers', MarkerArray, 'tracked_obstacles/markers', RELIABLE_QOS),
@@ -92,8 +94,11 @@ def test_scans_with_odometry_give_grid_cells_tracks_and_markers(executor, make_n
     data = np.array(grid.data).reshape(120, 120)
     assert set(np.unique(data)) == {0, 100}
     cells = read_cloud(harness.received['cells'][-1], ('x', 'y', 'vx', 'vy', 'track_id'))
-    occupied_rows, occupied_cols = np.nonzero(data == 100)
-    assert len(cells['x']) == len(occupied_rows)
+    # With memory on (default) the cells are those of obstacle_memory: this scan's (100) and
+    # remembered ones (50..99) no scan has refuted yet.
+    memory = np.array(harness.received['memory'][-1].data).reshape(120, 120)
+    assert np.all(memory[data == 100] == 100)
+    assert len(cells['x']) == np.count_nonzero(memory)
     assert np.all(np.hypot(cells['x'] - 2.0, cells['y']) < 0.3 + 0.1)
     assert cells['x'].dtype == np.float32 and cells['track_id'].dtype == np.int32
     tracks = read_cloud(harness.received['tracks'][-1], ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy',
@@ -101,7 +106,9 @@ def test_scans_with_odometry_give_grid_cells_tracks_and_markers(executor, make_n
     assert len(tracks['id']) == 1
     assert (tracks['x'][0], tracks['y'][0]) == pytest.approx((2.0, 0.0), abs=0.03)
     assert math.hypot(tracks['vx'][0], tracks['vy'][0]) < 0.1
-    assert np.all(cells['track_id'] == tracks['id'][0])
+    # This scan's cells carry the track; remembered ones (hidden behind the seen rim) are static.
+    assert np.all(np.isin(cells['track_id'], (tracks['id'][0], -1)))
+    assert np.sum(cells['track_id'] == tracks['id'][0]) == np.count_nonzero(data == 100)
     markers = harness.received['markers'][-1].markers
     assert [m.ns for m in markers[1:]] == ['ellipses', 'velocities', 'ids']
 
@@ -142,3 +149,48 @@ def test_empty_scan_gives_an_empty_grid_and_a_warning(executor, make_node, spin)
     assert harness.wait('diag', 1)
     (status,) = harness.received['diag'][0].status
     assert status.level == DiagnosticStatus.WARN and 'no valid return' in status.message
+
+
+def test_obstacle_memory_keeps_what_the_scan_lost_with_the_documented_values(
+        executor, make_node, spin):
+    # Three scans of the circle, then two scans without any usable return (NaN: no evidence):
+    # obstacle_grid empties, obstacle_memory keeps the circle's cells at 50..99 and so do
+    # obstacle_cells (for the barrier) and tracked_obstacles (a coasting track).
+    harness = Harness(executor, make_node, spin, 'exact')
+    for step in range(5):
+        t = 20.0 + 0.1 * step
+        harness.odom(t, 0.0)
+        harness.scan(t, 0.0, ranges=None if step < 3 else np.full(BEAMS, np.nan))
+        assert harness.wait('tracks', step + 1)
+    seen = np.array(harness.received['memory'][2].data)
+    assert set(np.unique(seen)) == {0, 100}
+    assert np.array_equal(seen, np.array(harness.received['grid'][2].data))
+    memory = harness.received['memory'][-1]
+    assert memory.header.frame_id == 'odom' and memory.header.stamp == sec_to_stamp(20.4)
+    values = np.array(memory.data)
+    assert not any(harness.received['grid'][-1].data)
+    remembered = values[values > 0]
+    assert len(remembered) >= 4 and np.all((remembered >= 50) & (remembered <= 99))
+    cells = read_cloud(harness.received['cells'][-1], ('x', 'y', 'vx', 'vy', 'track_id'))
+    assert len(cells['x']) == len(remembered)
+    assert np.all(np.hypot(cells['x'] - 2.0, cells['y']) < 0.3 + 0.1)
+    tracks = read_cloud(harness.received['tracks'][-1], ('x', 'y', 'unseen_time', 'id'))
+    assert tracks['unseen_time'].tolist() == pytest.approx([0.2])
+    (status,) = harness.received['diag'][-1].status
+    entries = {entry.key: entry.value for entry in status.values}
+    assert entries['remembered_cells'] == str(len(remembered))
+    assert entries['coasting_tracks'] == '1'
+
+
+def test_memory_off_publishes_this_scan_only(executor, make_node, spin):
+    harness = Harness(executor, make_node, spin, 'exact', memory=False)
+    for step in range(5):
+        t = 30.0 + 0.1 * step
+        harness.odom(t, 0.0)
+        harness.scan(t, 0.0, ranges=None if step < 3 else np.full(BEAMS, np.nan))
+        assert harness.wait('tracks', step + 1)
+    assert not any(harness.received['memory'][-1].data)
+    assert harness.received['cells'][-1].width == 0
+    assert harness.received['tracks'][-1].width == 0
+    for grid, memory in zip(harness.received['grid'], harness.received['memory']):
+        assert grid.data == memory.data

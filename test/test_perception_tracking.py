@@ -217,3 +217,34 @@ def test_labels_stay_in_a_bounded_pool():
         assert tracker.limit_reached and assigned.count(None) == 1
         seen |= {track.id for track in tracker.tracks}
     assert seen == {0, 1, 2}
+
+
+def following(t):
+    """Robot pose at ``t`` [s]: 0.65 m/s along +x from the origin."""
+    return (0.65 * t, 0.0, 0.0)
+
+
+def slow_mover_reports(speed, params=None):
+    """Speeds reported from 1 s after first sight for a circle ahead moving away at ``speed``."""
+    mover = Circle((3.0, 0.0), 0.3, (speed, 0.0))
+    speeds = []
+    for t, result in drive([mover], duration=3.0, params=params, path=following):
+        track = track_near(result, mover.centre(t))
+        if t >= 1.0 - 1e-9:
+            assert track is not None, f't={t}'
+            speeds.append(math.hypot(track.vx, track.vy))
+    return np.array(speeds)
+
+
+@pytest.mark.parametrize('speed', [0.1, 0.15])
+def test_slow_mover_ahead_is_reported_moving_within_one_second_of_first_sight(speed):
+    # In view from the first scan; from 1 s on every report must carry its velocity.
+    speeds = slow_mover_reports(speed)
+    assert np.all(np.abs(speeds - speed) < 0.05)
+
+
+def test_filter_test_alone_reports_a_slow_mover_static_for_many_scans():
+    # The filter's velocity covariance includes the process noise (std ~0.06 m/s settled), so
+    # 0.15 m/s sits at the significance threshold: what the window test fixes.
+    speeds = slow_mover_reports(0.15, PerceptionParams(tracker=TrackerParams(velocity_window=0.0)))
+    assert np.mean(speeds == 0.0) > 0.3

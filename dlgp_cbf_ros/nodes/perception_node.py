@@ -1,9 +1,10 @@
 """ROS 2 node of the local perception pipeline (paper section III-A).
 
 Subscribes ``scan`` (sensor-data QoS) and ``odom``; for every scan paired with a robot pose at its
-stamp publishes ``obstacle_grid``, ``obstacle_cells``, ``tracked_obstacles``,
+stamp publishes ``obstacle_grid``, ``obstacle_memory``, ``obstacle_cells``, ``tracked_obstacles``,
 ``tracked_obstacles/markers`` and ``diagnostics`` (layouts: the README's Design and Perception
-sections).
+sections). With ``memory`` on (default) ``obstacle_cells``, ``tracked_obstacles`` and
+``obstacle_memory`` hold this scan and the remembered content; off, this scan only.
 A scan without a trustworthy pose is dropped (and reported on ``diagnostics``): nothing is
 published for it.
 """
@@ -29,13 +30,15 @@ from dlgp_cbf_ros.nodes.common import (declare_parameters, make_cloud, make_stat
                                        stamp_to_sec)
 from dlgp_cbf_ros.perception.kalman import KalmanParams
 from dlgp_cbf_ros.perception.measurement import ShapeParams
-from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
+from dlgp_cbf_ros.perception.memory import MemoryParams
+from dlgp_cbf_ros.perception.pipeline import CELL_POINTS, PerceptionParams, PerceptionPipeline
 from dlgp_cbf_ros.perception.pose_buffer import NO_EXACT_MATCH, NOT_YET, PoseBuffer, TOO_OLD
 from dlgp_cbf_ros.perception.tracking import TrackerParams
 
 NODE_NAME = 'perception_node'
 DESCRIPTION = ('perception_node: LaserScan + odometry -> robot-centred obstacle grid, DBSCAN '
-               'clusters, bounding ellipses, Kalman tracks and the per-cell velocity grid.')
+               'clusters, bounding ellipses, Kalman tracks, the per-cell velocity grid and the '
+               'odom-fixed obstacle memory.')
 
 PARAMETERS = (
     ParamSpec('sync_mode', 'exact', 'exact: pair each scan with the odometry of the identical '
@@ -72,7 +75,10 @@ PARAMETERS = (
     ParamSpec('max_misses', 5, 'missed scans before a confirmed track is deleted', 0, 1000),
     ParamSpec('max_tracks', 128, 'simultaneous tracks; ids are in [0, max_tracks)', 1, 100000),
     ParamSpec('velocity_significance', 2.5, 'report a velocity only if its Mahalanobis norm '
-              'is at least this (0: always)', 0.0, 10.0),
+              '(filter or window test) is at least this (0: always)', 0.0, 10.0),
+    ParamSpec('velocity_window', 1.0, 'span of the window test: constant velocity fitted to '
+              'the circle centres measured in this window (0: filter test only, as before)',
+              0.0, 10.0, unit='s'),
     ParamSpec('jerk_noise_density', 0.05, 'white-jerk spectral density of the centre', 1e-6,
               100.0, unit='m^2/s^5'),
     ParamSpec('shape_noise_density', 0.01, 'random-walk density of the semi-axes', 1e-8, 10.0,
@@ -93,11 +99,35 @@ PARAMETERS = (
     ParamSpec('odom_timeout', 0.5, 'a scan still without a pose after waiting this long '
               '(wall clock) is dropped: stale odometry', 0.01, 60.0, unit='s'),
     ParamSpec('max_pending_scans', 5, 'scans kept while waiting for their pose', 1, 100),
+    ParamSpec('cell_points', 'mean_return', 'point published per occupied cell on '
+              'obstacle_cells: mean_return (mean of the returns in the cell, on the surface) or '
+              'centre (the cell centre, as the paper; up to half a cell off the surface)',
+              choices=CELL_POINTS),
+    ParamSpec('memory', True, 'odom-fixed obstacle memory: remembered static cells and coasting '
+              'tracks join obstacle_cells and tracked_obstacles (false: this scan only, as '
+              'published)'),
+    ParamSpec('memory_timeout', 10.0, 'a remembered cell outside the blind zone is forgotten '
+              'this long after it was last seen', 0.1, 600.0, unit='s'),
+    ParamSpec('memory_blind_timeout', 60.0, 'the same bound inside the blind zone (nearer than '
+              'range_min)', 0.1, 3600.0, unit='s'),
+    ParamSpec('memory_max_travel', 10.0, 'a remembered cell is forgotten once the robot has '
+              'travelled this far since it was last seen (path + range_min x rotation)', 0.1,
+              1000.0, unit='m'),
+    ParamSpec('memory_track_timeout', 2.0, 'a confirmed track hidden from the scan coasts '
+              '(reported at its prediction) for at most this long (replaces max_misses)', 0.01,
+              60.0, unit='s'),
+    ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
+              'predicted centre exceeds this', 0.01, 10.0, unit='m'),
 )
 
 
 def pipeline_params(values):
     """Build :class:`PerceptionParams` from the declared parameter values."""
+    memory = None
+    if values.memory:
+        memory = MemoryParams(values.memory_timeout, values.memory_blind_timeout,
+                              values.memory_max_travel, values.memory_track_timeout,
+                              values.memory_track_max_std)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),
@@ -111,16 +141,20 @@ def pipeline_params(values):
             gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,
-            min_semi_axis=values.min_semi_axis,
+            velocity_window=values.velocity_window, min_semi_axis=values.min_semi_axis,
             kalman=KalmanParams(
                 values.jerk_noise_density, values.shape_noise_density,
                 values.theta_noise_density, values.position_noise, values.axis_noise,
-                values.theta_noise, values.initial_speed_std, values.initial_accel_std)))
+                values.theta_noise, values.initial_speed_std, values.initial_accel_std)),
+        memory=memory, cell_points=values.cell_points)
 
 
-def grid_message(header, result):
-    """``nav_msgs/OccupancyGrid`` of M_o: 0 free, 100 occupied, row-major from cell (0, 0)."""
-    geometry = result.geometry
+def grid_message(header, geometry, values):
+    """``nav_msgs/OccupancyGrid`` of ``values`` (height, width) in 0..100, row-major from (0, 0).
+
+    ``obstacle_grid``: M_o, 0 free, 100 occupied. ``obstacle_memory``: 100 seen in this scan,
+    50..99 remembered (trust decaying), 0 free or unknown.
+    """
     msg = OccupancyGrid(header=header)
     msg.info.map_load_time = header.stamp
     msg.info.resolution = geometry.resolution
@@ -129,39 +163,43 @@ def grid_message(header, result):
     msg.info.origin.position.x = geometry.origin_x
     msg.info.origin.position.y = geometry.origin_y
     msg.info.origin.orientation.w = 1.0
-    msg.data = array('b', (result.grid.astype(np.int8) * 100).tobytes())
+    msg.data = array('b', np.asarray(values, dtype=np.int8).tobytes())
     return msg
 
 
-def cells_message(header, result):
+def cells_message(header, centres, velocities, track_ids):
     """``obstacle_cells``: float32 x, y, vx, vy and int32 track_id per occupied cell."""
-    centres, velocities = result.cell_centres, result.cell_velocities
     return make_cloud(header, {
         'x': centres[:, 0].astype(np.float32), 'y': centres[:, 1].astype(np.float32),
         'vx': velocities[:, 0].astype(np.float32), 'vy': velocities[:, 1].astype(np.float32),
-        'track_id': result.cell_track_ids.astype(np.int32)})
+        'track_id': np.asarray(track_ids, dtype=np.int32)})
 
 
-TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay')
+TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay', 'unseen_time')
 
 
-def tracks_message(header, result):
-    """``tracked_obstacles``: float64 ellipse/velocity/acceleration fields and int32 id."""
-    columns = {name: np.array([getattr(t, name) for t in result.tracks], dtype=np.float64)
+def tracks_message(header, tracks):
+    """``tracked_obstacles``: float64 ellipse/velocity/acceleration/unseen_time, int32 id."""
+    columns = {name: np.array([getattr(t, name) for t in tracks], dtype=np.float64)
                for name in TRACK_FIELDS}
-    columns['id'] = np.array([t.id for t in result.tracks], dtype=np.int32)
+    columns['id'] = np.array([t.id for t in tracks], dtype=np.int32)
     return make_cloud(header, columns)
 
 
-def markers_message(header, result):
-    """Build the RViz markers: one ellipse, velocity arrow and id label per confirmed track."""
+def markers_message(header, tracks):
+    """Build the RViz markers: one ellipse, velocity arrow and id label per confirmed track.
+
+    Tracks measured in this scan are orange, coasting ones grey.
+    """
     markers = [Marker(header=header, action=Marker.DELETEALL)]
-    for track in result.tracks:
+    for track in tracks:
         ellipse = Marker(header=header, ns='ellipses', id=track.id, type=Marker.CYLINDER)
         ellipse.pose.position.x, ellipse.pose.position.y = track.x, track.y
         ellipse.pose.orientation = quaternion_from_yaw(track.theta)
         ellipse.scale.x, ellipse.scale.y, ellipse.scale.z = 2.0 * track.a, 2.0 * track.b, 0.05
-        ellipse.color.r, ellipse.color.g, ellipse.color.b, ellipse.color.a = 1.0, 0.5, 0.0, 0.5
+        colour = (1.0, 0.5, 0.0) if track.unseen_time == 0.0 else (0.6, 0.6, 0.6)
+        ellipse.color.r, ellipse.color.g, ellipse.color.b = colour
+        ellipse.color.a = 0.5
         arrow = Marker(header=header, ns='velocities', id=track.id, type=Marker.ARROW)
         arrow.points = [Point(x=track.x, y=track.y),
                         Point(x=track.x + track.vx, y=track.y + track.vy)]
@@ -189,6 +227,7 @@ class PerceptionNode(Node):
         self.pending = deque()
         self.last_scan_stamp = None
         self.grid_pub = self.create_publisher(OccupancyGrid, 'obstacle_grid', MAP_QOS)
+        self.memory_pub = self.create_publisher(OccupancyGrid, 'obstacle_memory', MAP_QOS)
         self.cells_pub = self.create_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
         self.tracks_pub = self.create_publisher(PointCloud2, 'tracked_obstacles', STAGE_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, 'tracked_obstacles/markers',
@@ -259,16 +298,24 @@ class PerceptionNode(Node):
             self.report(DiagnosticStatus.ERROR, f'scan rejected: {error}', stamp)
             return
         header = Header(stamp=msg.header.stamp, frame_id=self.values.frame_id)
-        self.grid_pub.publish(grid_message(header, result))
-        self.cells_pub.publish(cells_message(header, result))
-        self.tracks_pub.publish(tracks_message(header, result))
-        self.markers_pub.publish(markers_message(header, result))
+        # With memory off the outputs hold this scan only (the memory grid is then M_o).
+        content = result.memory or result
+        memory_grid = (result.memory.grid if result.memory is not None
+                       else result.grid * np.uint8(100))
+        self.grid_pub.publish(grid_message(header, result.geometry, result.grid * np.uint8(100)))
+        self.memory_pub.publish(grid_message(header, result.geometry, memory_grid))
+        self.cells_pub.publish(cells_message(header, content.cell_points,
+                                             content.cell_velocities, content.cell_track_ids))
+        self.tracks_pub.publish(tracks_message(header, content.tracks))
+        self.markers_pub.publish(markers_message(header, content.tracks))
         status = result.status
         level = DiagnosticStatus.WARN if status.degraded else DiagnosticStatus.OK
         self.report(level, '; '.join(status.reasons) or 'ok', stamp, {
             'valid_returns': status.valid_returns, 'dropped_returns': status.dropped_returns,
-            'cells': len(result.cell_centres), 'clusters': status.clusters,
-            'skipped_clusters': status.skipped_clusters, 'tracks': status.tracks})
+            'cells': len(content.cell_centres), 'clusters': status.clusters,
+            'skipped_clusters': status.skipped_clusters, 'tracks': status.tracks,
+            'remembered_cells': status.remembered_cells, 'blind_cells': status.blind_cells,
+            'coasting_tracks': status.coasting_tracks})
 
     def report(self, level, message, stamp, values=None):
         """Publish one ``DiagnosticArray`` about the scan or odometry of ``stamp`` [s]."""

@@ -84,6 +84,9 @@ class Occupancy:
         Sorted row-major flat indices of occupied cells.
     centres : numpy.ndarray, shape (N, 2)
         Their centres in ``odom`` [m].
+    mean_returns : numpy.ndarray, shape (N, 2)
+        The mean of the endpoints that fell in each cell [m]: on the surface to within the range
+        noise, where a centre can be up to half a cell off it.
     point_cell : numpy.ndarray, shape (M,), int64
         For each input endpoint, the position in ``cells`` of its cell, or -1 outside the grid.
     """
@@ -91,6 +94,7 @@ class Occupancy:
     geometry: GridGeometry
     cells: np.ndarray
     centres: np.ndarray
+    mean_returns: np.ndarray
     point_cell: np.ndarray
 
     def as_array(self):
@@ -105,6 +109,12 @@ def occupy(points, geometry):
     rows, cols, inside = geometry.cell_of(points)
     flat = rows[inside] * geometry.width + cols[inside]
     cells, inverse = np.unique(flat, return_inverse=True)
+    inverse = inverse.reshape(-1)
     point_cell = np.full(len(points), -1, dtype=np.int64)
     point_cell[inside] = inverse
-    return Occupancy(geometry, cells, geometry.centres(cells), point_cell)
+    counts = np.bincount(inverse, minlength=len(cells)).astype(float)
+    inside_points = points[inside]
+    mean_returns = np.column_stack([
+        np.bincount(inverse, weights=inside_points[:, axis], minlength=len(cells)) / counts
+        for axis in (0, 1)]).reshape(-1, 2)
+    return Occupancy(geometry, cells, geometry.centres(cells), mean_returns, point_cell)

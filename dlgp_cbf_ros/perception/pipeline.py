@@ -2,10 +2,12 @@
 
 scan + pose -> endpoints in ``odom`` -> obstacle grid M_o -> DBSCAN clusters -> one measurement
 per cluster (minimum bounding ellipse, or a circle for round obstacles) -> Kuhn-Munkres
-association + Kalman filters -> velocity grid M_v (sparse: one velocity per occupied cell).
+association + Kalman filters -> velocity grid M_v (sparse: one velocity per occupied cell) ->
+(memory on) the odom-fixed obstacle memory: remembered static cells, coasting tracks and their
+cells (:mod:`~dlgp_cbf_ros.perception.memory`).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
@@ -13,9 +15,21 @@ import numpy as np
 from dlgp_cbf_ros.perception.clustering import cluster_cells
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
 from dlgp_cbf_ros.perception.measurement import measure_cluster, ShapeParams
+from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryParams,
+                                            ObstacleMemory, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
-from dlgp_cbf_ros.perception.scan_projection import scan_endpoints
-from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
+from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
+from dlgp_cbf_ros.perception.tracking import centre_std, Tracker, TrackerParams
+
+CELL_POINTS = ('mean_return', 'centre')
+
+
+def published_cell_points(occupancy, mode):
+    """Return the points ``obstacle_cells`` reports for an Occupancy's cells, shape (N, 2).
+
+    ``mode`` is one of :data:`CELL_POINTS`: the mean of the returns in each cell, or its centre.
+    """
+    return occupancy.centres if mode == 'centre' else occupancy.mean_returns
 
 
 @dataclass(frozen=True)
@@ -45,6 +59,15 @@ class PerceptionParams:
         A cluster is partly hidden if a beam beside it is nearer by more than this [m].
     shape : ShapeParams
     tracker : TrackerParams
+        With memory on, its ``coast_time`` and ``coast_max_std`` are replaced by the memory's
+        ``track_timeout`` and ``track_max_std``.
+    memory : MemoryParams or None
+        The obstacle memory's bounds; None turns the memory off (published behaviour: the
+        outputs hold this scan only, tracks die after ``max_misses``).
+    cell_points : {'mean_return', 'centre'}
+        What ``obstacle_cells`` reports per occupied cell: the mean of the returns in it, or
+        its centre (the paper's cells; up to half a cell off the surface). Clustering and the
+        ellipses always use the centres.
     """
 
     resolution: float = 0.1
@@ -58,6 +81,8 @@ class PerceptionParams:
     occlusion_margin: float = 0.1
     shape: ShapeParams = field(default_factory=ShapeParams)
     tracker: TrackerParams = field(default_factory=TrackerParams)
+    memory: MemoryParams = field(default_factory=MemoryParams)
+    cell_points: str = 'mean_return'
 
 
 @dataclass(frozen=True)
@@ -75,7 +100,12 @@ class PerceptionStatus:
     clusters, skipped_clusters : int
         Tracked clusters and untracked ones (oversized or cut by the grid edge).
     tracks : int
-        Confirmed tracks reported.
+        Confirmed tracks measured in this scan.
+    remembered_cells, blind_cells : int
+        Remembered static cells not seen in this scan, and those of them in the blind zone
+        (0 with memory off).
+    coasting_tracks : int
+        Confirmed tracks reported at their prediction, unseen in this scan.
     """
 
     degraded: bool
@@ -85,6 +115,45 @@ class PerceptionStatus:
     clusters: int
     skipped_clusters: int
     tracks: int
+    remembered_cells: int = 0
+    blind_cells: int = 0
+    coasting_tracks: int = 0
+
+
+@dataclass(frozen=True)
+class MemoryOutput:
+    """What the barrier, MPC-DCBF and a planner read with memory on: this scan + the memory.
+
+    Attributes
+    ----------
+    grid : numpy.ndarray, shape (height, width), uint8
+        ``obstacle_memory`` values on the scan's geometry: 100 seen in this scan, 50..99
+        remembered (static cells and coasting movers' cells, decaying with their trust), 0
+        free or unknown (:mod:`~dlgp_cbf_ros.perception.memory`).
+    cell_centres : numpy.ndarray, shape (N, 2)
+        Centres [m] of every cell with a value > 0, row-major order.
+    cell_points : numpy.ndarray, shape (N, 2)
+        The points published for those cells (``PerceptionParams.cell_points``) [m]: centres,
+        or the mean of the returns (a remembered cell: when last seen; a coasting mover's
+        cell: its centre).
+    cell_velocities : numpy.ndarray, shape (N, 2)
+        Their velocities [m/s]: seen cells as in M_v, remembered static cells 0, a coasting
+        mover's cells its predicted velocity.
+    cell_track_ids : numpy.ndarray, shape (N,), int32
+        Track id of each cell, -1 if untracked (remembered static cells are).
+    cell_values : numpy.ndarray, shape (N,), uint8
+        Their grid values.
+    tracks : list of TrackEstimate
+        Confirmed tracks measured in this scan, then the coasting ones (``unseen_time`` > 0).
+    """
+
+    grid: np.ndarray
+    cell_centres: np.ndarray
+    cell_points: np.ndarray
+    cell_velocities: np.ndarray
+    cell_track_ids: np.ndarray
+    cell_values: np.ndarray
+    tracks: list
 
 
 @dataclass(frozen=True)
@@ -101,6 +170,10 @@ class PerceptionResult:
         M_o: 1 occupied, 0 free; ``grid[row, col]``, row along +y, col along +x.
     cell_centres : numpy.ndarray, shape (N, 2)
         Occupied cell centres [m], in row-major order of the grid.
+    cell_points : numpy.ndarray, shape (N, 2)
+        The points published for those cells on ``obstacle_cells`` [m]: their centres
+        (``cell_points='centre'``, the paper's M_o) or the mean of the returns in each cell
+        (``'mean_return'``, on the surface to within the range noise).
     cell_velocities : numpy.ndarray, shape (N, 2)
         M_v at those cells [m/s]: the velocity of the cell's confirmed track, else 0.
     cell_track_ids : numpy.ndarray, shape (N,), int32
@@ -108,24 +181,37 @@ class PerceptionResult:
     tracks : list of TrackEstimate
         Confirmed tracks measured in this scan.
     status : PerceptionStatus
+    memory : MemoryOutput or None
+        This scan and the memory (None with memory off).
     """
 
     stamp: float
     geometry: GridGeometry
     grid: np.ndarray
     cell_centres: np.ndarray
+    cell_points: np.ndarray
     cell_velocities: np.ndarray
     cell_track_ids: np.ndarray
     tracks: list
     status: PerceptionStatus
+    memory: MemoryOutput = None
 
 
 class PerceptionPipeline:
-    """Stateful pipeline: keeps the tracks between scans. See the module docstring."""
+    """Stateful pipeline: keeps the tracks (and the memory) between scans; module docstring."""
 
     def __init__(self, params=None):
         self.params = params or PerceptionParams()
-        self.tracker = Tracker(self.params.tracker)
+        if self.params.cell_points not in CELL_POINTS:
+            raise ValueError(f'cell_points must be one of {CELL_POINTS}, got '
+                             f'{self.params.cell_points!r}')
+        tracker_params = self.params.tracker
+        self.memory = None
+        if self.params.memory is not None:
+            self.memory = ObstacleMemory(self.params.memory)
+            tracker_params = replace(tracker_params, coast_time=self.params.memory.track_timeout,
+                                     coast_max_std=self.params.memory.track_max_std)
+        self.tracker = Tracker(tracker_params)
         self.last_stamp = None
 
     def process(self, ranges, angles, pose, stamp, range_min=0.0, range_max=math.inf):
@@ -205,8 +291,79 @@ class PerceptionPipeline:
             tracks.append(estimate)
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
+        memory, counts = None, (0, 0, 0)
+        if self.memory is not None:
+            free_space = FreeSpace(ranges, angles, sensor_pose(pose, p.scan_offset), range_min,
+                                   range_max)
+            memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
+                                            track_ids, tracks)
         status = PerceptionStatus(bool(reasons), tuple(reasons), len(endpoints.points),
                                   endpoints.dropped, len(clusters.members),
-                                  len(clusters.skipped), len(tracks))
+                                  len(clusters.skipped), len(tracks), *counts)
         return PerceptionResult(stamp, geometry, occupancy.as_array(), occupancy.centres,
-                                velocities, track_ids, tracks, status)
+                                self._cell_points(occupancy), velocities, track_ids, tracks,
+                                status, memory)
+
+    def _cell_points(self, occupancy):
+        return published_cell_points(occupancy, self.params.cell_points)
+
+    def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks):
+        """Update the memory and merge it with this scan: ``(MemoryOutput, status counts)``."""
+        geometry = occupancy.geometry
+        moving = np.any(velocities != 0.0, axis=1)
+        remembered = self.memory.update(geometry, occupancy.cells[~moving], occupancy.cells,
+                                        free_space, pose, stamp,
+                                        self._cell_points(occupancy)[~moving])
+        # Coasting tracks coast only while hidden (memory module docstring): dropped when the
+        # core of their predicted ellipse is visible and free, or after max_misses when the
+        # beams through it end on it (seen, but merged into another cluster).
+        tracker = self.tracker
+        coasting = tracker.coasting()
+        if coasting:
+            shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
+            cores = np.array([track.filter.centre for track in coasting])
+            half = np.array([0.5 * max(shape.b, geometry.resolution) for shape in shapes])
+            extent = np.array([shape.a for shape in shapes]) + geometry.resolution
+            reach, rho = free_space.reach(cores, half)
+            free = reach > rho + half
+            seen_merged = ~free & (reach >= rho - extent)
+            misses = np.array([track.misses for track in coasting])
+            gone = free | (seen_merged & (misses > tracker.params.max_misses))
+            tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])
+            coasting = [track for track, drop in zip(coasting, gone) if not drop]
+        occupied = np.union1d(occupancy.cells, remembered.cells)
+        ring_cells, ring_velocities, ring_ids, ring_values = [], [], [], []
+        estimates = []
+        for track in coasting:
+            estimate = tracker.estimate(track)
+            estimates.append(estimate)
+            if not track.moving:
+                continue    # a static track's cells are remembered as static cells
+            cells = np.setdiff1d(ellipse_cells(geometry, (estimate.x, estimate.y), estimate.a,
+                                               estimate.b, estimate.theta), occupied)
+            occupied = np.union1d(occupied, cells)
+            params = tracker.params
+            trust = 1.0 - max(track.unseen_time / params.coast_time,
+                              centre_std(track.filter.centre_covariance) / params.coast_max_std)
+            ring_cells.append(cells)
+            ring_velocities.append(np.tile((estimate.vx, estimate.vy), (len(cells), 1)))
+            ring_ids.append(np.full(len(cells), estimate.id, dtype=np.int32))
+            ring_values.append(np.full(len(cells), trust_value(trust), dtype=np.uint8))
+        seen = len(occupancy.cells)
+        flat = np.concatenate([occupancy.cells, remembered.cells, *ring_cells]).astype(np.int64)
+        order = np.argsort(flat, kind='stable')
+        flat = flat[order]
+        cell_velocities = np.concatenate(
+            [velocities, np.zeros((len(remembered.cells), 2)), *ring_velocities])[order]
+        cell_ids = np.concatenate([track_ids, np.full(len(remembered.cells), -1, np.int32),
+                                   *ring_ids]).astype(np.int32)[order]
+        values = np.concatenate([np.full(seen, SEEN, np.uint8), remembered.values,
+                                 *ring_values]).astype(np.uint8)[order]
+        grid = np.zeros(geometry.width * geometry.height, dtype=np.uint8)
+        grid[flat] = values
+        points = np.concatenate([self._cell_points(occupancy), remembered.points,
+                                 *[geometry.centres(cells) for cells in ring_cells]])[order]
+        output = MemoryOutput(grid.reshape(geometry.height, geometry.width),
+                              geometry.centres(flat), points.reshape(-1, 2), cell_velocities,
+                              cell_ids, values, tracks + estimates)
+        return output, (len(remembered.cells), remembered.blind, len(estimates))

@@ -1,6 +1,23 @@
-"""Multi-obstacle tracking: Kuhn-Munkres association, track life cycle, bounded labels."""
+"""Multi-obstacle tracking: Kuhn-Munkres association, track life cycle, bounded labels.
 
+Static or moving: a track's velocity is reported only if it is significant, by either of two
+tests made at each update. The filter test compares the Kalman velocity with the filter's velocity
+covariance; that covariance includes the process (jerk) noise that lets the filter follow a
+manoeuvre, so it settles at about 0.06 m/s and a slow mover (0.15 m/s, Mahalanobis ~2.4) is
+reported static about half of the time. The window test fits a constant velocity by generalised
+least squares to the centres measured in the last ``velocity_window`` seconds, each with its own
+measurement covariance (the filter's measurement model) and no process noise: it answers "has
+the obstacle moved?" from the measurements alone and resolves 0.1 m/s within a second. It uses
+only fitted-circle centres: their covariance (the fit's own plus ``position_noise``) describes
+their scatter. A bounding-ellipse centre of cells moves with the viewpoint and the cell
+quantisation by up to a cell (measured: +-0.06 m for a short wall seen from a weaving robot), far
+beyond ``position_noise``, so the window test would call such an obstacle moving; non-round
+obstacles are judged by the filter test alone.
+"""
+
+from collections import deque
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -30,8 +47,20 @@ class TrackerParams:
     max_tracks : int
         Bound on simultaneous tracks; labels are taken from ``[0, max_tracks)``.
     velocity_significance : float
-        A velocity is reported only if its Mahalanobis norm under the filter covariance is at
-        least this; otherwise the obstacle is reported static (0 disables the test).
+        A velocity is reported only if its Mahalanobis norm under the filter covariance, or the
+        one of the window test (module docstring), is at least this; otherwise the obstacle is
+        reported static (0 disables both tests: every velocity is reported).
+    velocity_window : float
+        Span of the window test [s] (0 disables it: the filter test alone, as before).
+    coast_time : float
+        0: a confirmed track is deleted after ``max_misses`` frames without a measurement and
+        is not reported while unseen. > 0 (perception memory): an unseen confirmed track coasts
+        and is reported, for at most this long [s] and while the standard deviation of its
+        predicted centre is at most ``coast_max_std``; ``max_misses`` does not apply. A track
+        reported moving coasts on its Kalman prediction; one reported static keeps its place
+        and covariance (see :meth:`Tracker.step`).
+    coast_max_std : float
+        Largest standard deviation (major axis) of a coasting track's predicted centre [m].
     min_semi_axis : float
         Lower bound of reported semi-axes [m].
     kalman : KalmanParams
@@ -43,6 +72,9 @@ class TrackerParams:
     max_misses: int = 5
     max_tracks: int = 128
     velocity_significance: float = 2.5
+    velocity_window: float = 1.0
+    coast_time: float = 0.0
+    coast_max_std: float = math.inf
     min_semi_axis: float = 0.05
     kalman: KalmanParams = KalmanParams()
 
@@ -52,6 +84,9 @@ class TrackEstimate:
     """Reported state of a confirmed track (``odom``; velocity zero if not significant).
 
     ``a >= b`` [m], ``theta`` in (-pi/2, pi/2] [rad], velocity [m/s], acceleration [m/s^2].
+    ``unseen_time`` [s] is 0 for a track measured in this frame; a coasting track reports its
+    prediction, with both semi-axes grown by the growth of its centre's standard deviation since
+    its last measurement.
     """
 
     id: int
@@ -64,20 +99,104 @@ class TrackEstimate:
     vy: float
     ax: float
     ay: float
+    unseen_time: float = 0.0
+
+
+def centre_std(covariance):
+    """Return the standard deviation along the major axis of a (2, 2) centre covariance [m]."""
+    return math.sqrt(max(float(np.linalg.eigvalsh(covariance)[-1]), 0.0))
+
+
+def window_velocity_significance(times, centres, noises):
+    """Mahalanobis norm of the constant velocity fitted to measured centres.
+
+    Generalised least squares of ``c_i = p + v (t_i - t_mean) + e_i``, ``e_i ~ N(0, R_i)``.
+
+    Parameters
+    ----------
+    times : numpy.ndarray, shape (n,)
+        Measurement times [s], not all equal.
+    centres : numpy.ndarray, shape (n, 2)
+        Measured centres [m].
+    noises : numpy.ndarray, shape (n, 2, 2)
+        Their covariances R_i [m^2], positive definite.
+
+    Returns
+    -------
+    float
+        ``sqrt(v^T S v)`` where ``S`` is the information of ``v`` (the inverse of its
+        covariance, the Schur complement of the normal equations).
+    """
+    tau = times - times.mean()
+    weights = np.linalg.inv(noises)
+    w0 = weights.sum(axis=0)
+    w1 = np.einsum('i,ijk->jk', tau, weights)
+    w2 = np.einsum('i,ijk->jk', tau * tau, weights)
+    weighted = np.einsum('ijk,ik->ij', weights, centres)
+    b0 = weighted.sum(axis=0)
+    b1 = tau @ weighted
+    normal = np.block([[w0, w1], [w1, w2]])
+    velocity = np.linalg.solve(normal, np.r_[b0, b1])[2:]
+    information = w2 - w1 @ np.linalg.solve(w0, w1)
+    return math.sqrt(max(float(velocity @ information @ velocity), 0.0))
 
 
 class Track:
-    """One obstacle hypothesis: filter, label and life-cycle counters."""
+    """One obstacle hypothesis: filter, label, life-cycle counters and recent measurements."""
 
     def __init__(self, track_id, measurement, kalman_params):
         self.id = track_id
         self.filter = EllipseKalmanFilter(measurement.ellipse, kalman_params)
         self.hits = 1
         self.misses = 0
+        self.time = 0.0             # [s] since the first measurement
+        self.unseen_time = 0.0      # [s] since the last measurement
+        self.moving = False         # velocity significant at the last measurement
+        self.std_at_update = centre_std(self.filter.centre_covariance)
+        self.window = deque()       # (time, centre (2,), noise (2, 2)) of recent circle fits
+        self._remember(measurement)
 
     def confirmed(self, confirm_hits):
         """Whether the track has been updated at least ``confirm_hits`` times."""
         return self.hits >= confirm_hits
+
+    def predict(self, dt, propagate=True):
+        """Advance the track clocks and (``propagate``) the filter by ``dt`` [s]."""
+        if propagate:
+            self.filter.predict(dt)
+        self.time += dt
+        self.unseen_time += dt
+
+    def update(self, measurement):
+        """Correct the filter with ``measurement`` and restart the unseen clock."""
+        self.filter.update(measurement)
+        self.hits += 1
+        self.misses = 0
+        self.unseen_time = 0.0
+        self.std_at_update = centre_std(self.filter.centre_covariance)
+        self._remember(measurement)
+
+    def _remember(self, measurement):
+        if measurement.round:
+            ellipse = measurement.ellipse
+            self.window.append((self.time, np.array([ellipse.cx, ellipse.cy]),
+                                centre_noise(measurement, self.filter.params)))
+
+    def classify(self, significance, window):
+        """Set ``moving`` from the filter and window tests (module docstring)."""
+        while self.window and self.window[0][0] < self.time - window - 1e-9:
+            self.window.popleft()
+        if significance <= 0.0:
+            self.moving = True
+            return
+        kalman = self.filter
+        velocity = kalman.velocity
+        filter_sq = velocity @ np.linalg.solve(kalman.velocity_covariance, velocity)
+        moving = filter_sq >= significance ** 2
+        if not moving and window > 0.0 and len(self.window) >= 3:
+            times, centres, noises = (np.array(column) for column in zip(*self.window))
+            moving = window_velocity_significance(times, centres, noises) >= significance
+        self.moving = bool(moving)
 
 
 class Tracker:
@@ -97,6 +216,11 @@ class Tracker:
     def reset(self):
         """Forget every track (after a time gap or a jump in time)."""
         self.tracks = []
+
+    def remove(self, track_ids):
+        """Delete the tracks with the given ids (e.g. refuted by free space)."""
+        removed = set(track_ids)
+        self.tracks = [track for track in self.tracks if track.id not in removed]
 
     def _free_label(self):
         used = {track.id for track in self.tracks}
@@ -125,7 +249,12 @@ class Tracker:
         p = self.params
         if dt is not None:
             for track in self.tracks:
-                track.filter.predict(dt)
+                # A coasting track reported static is a static obstacle until measured again: it
+                # keeps its place and covariance. Propagating its insignificant velocity and the
+                # process noise would widen its gate until it took a neighbour's (or a merged
+                # cluster's) measurement, the jump the Mahalanobis gate exists to prevent.
+                track.predict(dt, propagate=not (p.coast_time > 0.0 and track.misses
+                                                 and not track.moving))
         assigned = [None] * len(measurements)
         matched_tracks = set()
         if self.tracks and measurements:
@@ -145,16 +274,14 @@ class Tracker:
             for row, col in zip(rows, cols):
                 if admissible[row, col]:
                     track = self.tracks[row]
-                    track.filter.update(measurements[col])
-                    track.hits += 1
-                    track.misses = 0
+                    track.update(measurements[col])
                     assigned[col] = track
                     matched_tracks.add(row)
         survivors = []
         for index, track in enumerate(self.tracks):
             if index not in matched_tracks:
                 track.misses += 1
-                if not track.confirmed(p.confirm_hits) or track.misses > p.max_misses:
+                if self._expired(track):
                     continue
             survivors.append(track)
         self.tracks = survivors
@@ -168,7 +295,27 @@ class Tracker:
                 track = Track(label, measurement, p.kalman)
                 self.tracks.append(track)
                 assigned[index] = track
+        for track in assigned:
+            if track is not None:
+                track.classify(p.velocity_significance, p.velocity_window)
         return assigned
+
+    def _expired(self, track):
+        """Whether an unseen track is deleted now (see ``TrackerParams.coast_time``)."""
+        p = self.params
+        if not track.confirmed(p.confirm_hits):
+            return True
+        if p.coast_time <= 0.0:
+            return track.misses > p.max_misses
+        return (track.unseen_time > p.coast_time + 1e-9
+                or centre_std(track.filter.centre_covariance) > p.coast_max_std)
+
+    def coasting(self):
+        """Return the confirmed tracks without a measurement in the last frame (memory on)."""
+        if self.params.coast_time <= 0.0:
+            return []
+        return [track for track in self.tracks
+                if track.misses > 0 and track.confirmed(self.params.confirm_hits)]
 
     def _mahalanobis_sq(self, offsets, measurements):
         """Squared Mahalanobis norms (T, M) of the centre innovations ``offsets`` (T, M, 2)."""
@@ -179,16 +326,22 @@ class Tracker:
                          np.linalg.solve(innovation, offsets[..., None])[..., 0])
 
     def estimate(self, track):
-        """Report a track, with its velocity zeroed when not significant (see params)."""
+        """Report a track, with its velocity zeroed when not significant (see params).
+
+        A coasting track keeps the static/moving decision of its last measurement (its growing
+        covariance would otherwise turn every coasting mover static) and is grown by its
+        uncertainty (see :class:`TrackEstimate`).
+        """
         kalman = track.filter
         velocity, acceleration = kalman.velocity, kalman.acceleration
-        if self.params.velocity_significance > 0.0:
-            covariance = kalman.velocity_covariance
-            mahalanobis_sq = velocity @ np.linalg.solve(covariance, velocity)
-            if mahalanobis_sq < self.params.velocity_significance ** 2:
-                velocity = np.zeros(2)
-                acceleration = np.zeros(2)
+        if not track.moving:
+            velocity = np.zeros(2)
+            acceleration = np.zeros(2)
         ellipse = kalman.ellipse(self.params.min_semi_axis)
-        return TrackEstimate(track.id, ellipse.cx, ellipse.cy, ellipse.a, ellipse.b,
-                             ellipse.theta, float(velocity[0]), float(velocity[1]),
-                             float(acceleration[0]), float(acceleration[1]))
+        growth = 0.0
+        if track.misses:
+            growth = max(0.0, centre_std(kalman.centre_covariance) - track.std_at_update)
+        return TrackEstimate(track.id, ellipse.cx, ellipse.cy, ellipse.a + growth,
+                             ellipse.b + growth, ellipse.theta, float(velocity[0]),
+                             float(velocity[1]), float(acceleration[0]), float(acceleration[1]),
+                             track.unseen_time)

@@ -1,0 +1,372 @@
+"""Odom-fixed local obstacle memory: what was seen persists while no scan can confirm or refute it.
+
+A LiDAR returns nothing nearer than its minimum range (0.9 m for a VLP-16), so a memoryless grid
+loses an obstacle as the robot comes close to it. The memory keeps, on the grid's odom lattice
+(so a remembered cell does not move with the robot), every cell seen occupied with no significant
+velocity, and decides for each one not seen in this scan:
+
+- **blind**: part of the cell is nearer than ``range_min`` to the sensor: no beam can see it, so
+  it persists;
+- **visible and free**: all of it is within the valid range and every beam through it passed
+  beyond its far corner (free-space ray evidence): it is cleared at once, so the memory keeps no
+  ghost of an obstacle that has left;
+- **otherwise** (hidden behind something nearer, beyond the range, outside the field of view, or a
+  beam through it returned nothing usable): it persists.
+
+Beams through a remembered blind cell count as blocked: a real VLP-16 driver drops the returns of
+an obstacle inside its minimum range (the beam reads as "no return"), so such a beam proves
+nothing about what lies behind.
+
+Every remembered cell decays. Its trust is ``1 - max(age / T, travel / S)`` where ``age`` [s] and
+``travel`` [m] are counted since it was last seen occupied; ``T`` is ``static_timeout`` for a cell
+outside the blind zone and ``blind_timeout`` inside it (nothing can confirm a blind cell, and
+a robot stopped in front of a wall must not forget the wall), ``S`` is ``max_travel`` (odometry
+drift grows with the distance driven; rotation counts as the arc it sweeps at ``range_min``). A
+cell is forgotten when its trust falls below 0, so the bounds are hard: no static cell outlives
+``blind_timeout`` seconds or ``max_travel`` metres without confirmation, none outside the blind
+zone outlives ``static_timeout``. The memory spans the perception grid; cells leaving it are
+forgotten.
+
+Tracked obstacles are remembered by the tracker (``TrackerParams.coast_time``): a coasting track
+is reported at its prediction. It coasts only while it cannot be seen: the pipeline drops one
+whose predicted core is visible and free (:meth:`FreeSpace.visible_free`), and one whose beams
+end on it, so that it is seen but merged into another cluster, after ``max_misses`` frames as
+without memory (a coasting track's wide gate would otherwise take the merged cluster).
+:func:`ellipse_cells` rasterises a coasting mover's outline, so its cells move with the
+prediction; a coasting static track needs none (its cells are remembered).
+
+Values (those of the ``obstacle_memory`` grid): 100 seen in this scan; ``50 + floor(49 trust)``
+(50..99) remembered; 0 free or unknown. Every value > 0 is an obstacle for the barrier while it
+is in the memory, hence >= 50 (occupied by the usual threshold).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+SEEN = 100
+REMEMBERED_MIN = 50
+REMEMBERED_SPAN = 49
+
+
+@dataclass(frozen=True)
+class MemoryParams:
+    """Decay bounds of :class:`ObstacleMemory` (module docstring).
+
+    Attributes
+    ----------
+    static_timeout : float
+        A remembered cell outside the blind zone is forgotten this long after it was last seen
+        occupied [s].
+    blind_timeout : float
+        The same bound for a cell in the blind zone [s].
+    max_travel : float
+        Every remembered cell is forgotten once the robot has travelled this far since it was
+        last seen [m] (path length plus ``range_min`` times the rotation).
+    track_timeout : float
+        A confirmed track unseen for longer is deleted [s] (``TrackerParams.coast_time``;
+        replaces ``max_misses``).
+    track_max_std : float
+        A coasting track whose predicted centre has a larger standard deviation (major axis)
+        is deleted [m] (``TrackerParams.coast_max_std``).
+    """
+
+    static_timeout: float = 10.0
+    blind_timeout: float = 60.0
+    max_travel: float = 10.0
+    track_timeout: float = 2.0
+    track_max_std: float = 0.5
+
+
+def trust_value(trust):
+    """Grid value 50..99 of remembered content with trust in [0, 1] (module docstring)."""
+    return (REMEMBERED_MIN + np.floor(REMEMBERED_SPAN * np.clip(trust, 0.0, 1.0))).astype(
+        np.uint8)
+
+
+class FreeSpace:
+    """What the beams of one scan prove free: ray evidence queried per disc.
+
+    Parameters
+    ----------
+    ranges : numpy.ndarray, shape (K,)
+        LaserScan ranges [m]. A finite range >= ``range_min`` proves the beam free up to it
+        (capped at ``range_max``); +inf (no return) up to ``range_max``; -inf (too close), NaN
+        and ranges below ``range_min`` prove nothing.
+    angles : numpy.ndarray, shape (K,)
+        Beam angles in the sensor frame [rad], evenly spaced (LaserScan).
+    sensor : array_like, shape (3,)
+        Sensor pose ``(x, y, yaw)`` in ``odom`` [m, m, rad].
+    range_min, range_max : float
+        Valid range interval [m].
+    """
+
+    def __init__(self, ranges, angles, sensor, range_min, range_max):
+        ranges = np.asarray(ranges, dtype=float)
+        angles = np.asarray(angles, dtype=float)
+        self.sensor_xy = np.asarray(sensor[:2], dtype=float)
+        self.range_min = float(range_min)
+        count = len(ranges)
+        increment = (angles[-1] - angles[0]) / (count - 1) if count > 1 else 0.0
+        if increment < 0.0:     # clockwise scan: index the beams counter-clockwise
+            ranges, angles, increment = ranges[::-1], angles[::-1], -increment
+        self.count = count
+        self.increment = increment
+        self.start = float(sensor[2]) + (float(angles[0]) if count else 0.0)
+        self.wraps = count > 1 and count * increment >= 2.0 * math.pi - 0.5 * increment
+        with np.errstate(invalid='ignore'):
+            usable = np.isfinite(ranges) & (ranges >= range_min)
+            free = np.where(usable, np.minimum(ranges, range_max), 0.0)
+        free[np.isposinf(ranges)] = range_max
+        self.free = free
+        self._table = None
+
+    def _windows(self, points, half_sizes):
+        """Beam index windows ``[lo, hi]`` (unwrapped), ranges and validity of discs."""
+        offsets = points - self.sensor_xy
+        rho = np.hypot(offsets[:, 0], offsets[:, 1])
+        bearing = np.mod(np.arctan2(offsets[:, 1], offsets[:, 0]) - self.start, 2.0 * math.pi)
+        centre = bearing / self.increment
+        with np.errstate(divide='ignore', invalid='ignore'):
+            spread = np.arcsin(np.clip(half_sizes / rho, 0.0, 1.0)) / self.increment
+        lo = np.ceil(centre - spread).astype(np.int64)
+        hi = np.floor(centre + spread).astype(np.int64)
+        narrow = lo > hi
+        lo[narrow] = hi[narrow] = np.rint(centre[narrow]).astype(np.int64)
+        if self.wraps:
+            # Bearings are in [0, 2 pi): a window starting below 0 is moved up one turn, so
+            # every window lies in the doubled beam array [0, 2K).
+            shift = np.where(lo < 0, self.count, 0)
+            lo, hi = lo + shift, np.minimum(hi + shift, lo + shift + self.count - 1)
+            valid = np.ones(len(points), dtype=bool)
+        else:
+            valid = (lo >= 0) & (hi < self.count)
+            lo, hi = np.clip(lo, 0, self.count - 1), np.clip(hi, 0, self.count - 1)
+        return lo, hi, rho, valid & (rho > half_sizes)
+
+    def block(self, points, half_sizes):
+        """Mark the beams through discs (centres (N, 2) [m], radii (N,) [m]) as proving nothing."""
+        if self.count < 2 or len(points) == 0:
+            return
+        lo, hi, _, valid = self._windows(points, half_sizes)
+        lo, hi = lo[valid], hi[valid]
+        span = 2 * self.count if self.wraps else self.count
+        steps = np.zeros(span + 1, dtype=np.int64)
+        np.add.at(steps, lo, 1)
+        np.add.at(steps, hi + 1, -1)
+        covered = np.cumsum(steps[:-1]) > 0
+        if self.wraps:
+            covered = covered[:self.count] | covered[self.count:]
+        self.free[covered] = 0.0
+        self._table = None
+
+    def _minimum(self, lo, hi):
+        """Smallest free range over beams ``lo..hi`` (sparse table, O(1) per query)."""
+        if self._table is None:
+            values = np.r_[self.free, self.free] if self.wraps else self.free
+            levels = [values]
+            width = 1
+            while 2 * width <= len(values):
+                previous = levels[-1]
+                levels.append(np.minimum(previous[:-width], previous[width:]))
+                width *= 2
+            self._table = levels
+        level = np.floor(np.log2(hi - lo + 1)).astype(np.int64)
+        result = np.empty(len(lo))
+        for index in np.unique(level):
+            chosen = level == index
+            row = self._table[index]
+            result[chosen] = np.minimum(row[lo[chosen]], row[hi[chosen] - (1 << index) + 1])
+        return result
+
+    def reach(self, points, half_sizes):
+        """How far the beams through each disc are known free, where that can tell anything.
+
+        Parameters
+        ----------
+        points : numpy.ndarray, shape (N, 2)
+            Disc centres in ``odom`` [m].
+        half_sizes : numpy.ndarray, shape (N,)
+            Disc radii [m] (a cell: half its diagonal).
+
+        Returns
+        -------
+        reach : numpy.ndarray, shape (N,)
+            Smallest free range of the beams through the disc [m]; 0 where the disc is not
+            wholly in the valid range (blind zone), outside the field of view, or contains the
+            sensor.
+        rho : numpy.ndarray, shape (N,)
+            Range of the disc centres [m].
+        """
+        reach = np.zeros(len(points))
+        if self.count < 2 or len(points) == 0:
+            return reach, np.hypot(*(np.reshape(points, (-1, 2)) - self.sensor_xy).T)
+        lo, hi, rho, valid = self._windows(points, half_sizes)
+        eligible = valid & (rho - half_sizes >= self.range_min)
+        if np.any(eligible):
+            reach[eligible] = self._minimum(lo[eligible], hi[eligible])
+        return reach, rho
+
+    def visible_free(self, points, half_sizes):
+        """Whether each disc is wholly in the valid range and every beam through it passed it.
+
+        Same parameters as :meth:`reach`; returns a bool array (N,).
+        """
+        reach, rho = self.reach(points, half_sizes)
+        return reach > rho + half_sizes
+
+
+@dataclass(frozen=True)
+class MemoryCells:
+    """Remembered static cells not seen in this scan.
+
+    Attributes
+    ----------
+    cells : numpy.ndarray, shape (N,), int64
+        Sorted row-major flat indices in the current grid.
+    points : numpy.ndarray, shape (N, 2)
+        Where each cell's obstacle was seen last: the mean of its returns then [m] (fixed in
+        ``odom``, as the cell).
+    values : numpy.ndarray, shape (N,), uint8
+        Their grid values, 50..99 (module docstring).
+    blind : int
+        How many of them are in the blind zone.
+    cleared, forgotten : int
+        Cells removed in this scan by free-space evidence and by decay.
+    """
+
+    cells: np.ndarray
+    points: np.ndarray
+    values: np.ndarray
+    blind: int
+    cleared: int
+    forgotten: int
+
+
+def _shifted(values, old, new, fill):
+    """Re-index a flat per-cell array from geometry ``old`` to ``new`` (same resolution)."""
+    grid = values.reshape(old.height, old.width)
+    out = np.full((new.height, new.width), fill, dtype=values.dtype)
+    dc = int(round((new.origin_x - old.origin_x) / new.resolution))
+    dr = int(round((new.origin_y - old.origin_y) / new.resolution))
+    rows = slice(max(0, -dr), min(new.height, old.height - dr))
+    cols = slice(max(0, -dc), min(new.width, old.width - dc))
+    if rows.start < rows.stop and cols.start < cols.stop:
+        out[rows, cols] = grid[rows.start + dr:rows.stop + dr, cols.start + dc:cols.stop + dc]
+    return out.ravel()
+
+
+class ObstacleMemory:
+    """Remembered static cells on the odom lattice (module docstring)."""
+
+    def __init__(self, params=None):
+        self.params = params or MemoryParams()
+        for name in ('static_timeout', 'blind_timeout', 'max_travel', 'track_timeout',
+                     'track_max_std'):
+            value = getattr(self.params, name)
+            if not value > 0.0:
+                raise ValueError(f'memory {name} must be > 0, got {value}')
+        self.geometry = None
+        self.seen_time = None       # per cell of the grid [s], NaN where nothing is remembered
+        self.seen_travel = None     # odometer when last seen [m]
+        self.seen_points = None     # (cells, 2): mean return when last seen [m]
+        self.travel = 0.0
+        self.last_pose = None
+
+    def _follow(self, geometry, pose, range_min):
+        """Move the arrays to ``geometry`` and advance the odometer to ``pose``."""
+        if self.last_pose is not None:
+            turn = abs(math.remainder(pose[2] - self.last_pose[2], 2.0 * math.pi))
+            self.travel += math.hypot(pose[0] - self.last_pose[0],
+                                      pose[1] - self.last_pose[1]) + range_min * turn
+        self.last_pose = tuple(float(value) for value in pose)
+        size = geometry.width * geometry.height
+        if self.geometry is None or self.geometry.resolution != geometry.resolution:
+            self.seen_time = np.full(size, np.nan)
+            self.seen_travel = np.zeros(size)
+            self.seen_points = np.zeros((size, 2))
+        elif self.geometry != geometry:
+            self.seen_time = _shifted(self.seen_time, self.geometry, geometry, np.nan)
+            self.seen_travel = _shifted(self.seen_travel, self.geometry, geometry, 0.0)
+            self.seen_points = np.column_stack([
+                _shifted(np.ascontiguousarray(self.seen_points[:, axis]), self.geometry,
+                         geometry, 0.0) for axis in (0, 1)])
+        self.geometry = geometry
+
+    def update(self, geometry, seen_static, seen_cells, free_space, pose, stamp,
+               seen_points=None):
+        """Remember this scan's static cells and sort out the rest (module docstring).
+
+        Parameters
+        ----------
+        geometry : GridGeometry
+            This scan's grid.
+        seen_static : numpy.ndarray, shape (M,), int64
+            Flat indices of cells seen occupied in this scan with no significant velocity.
+        seen_cells : numpy.ndarray, shape (P,), int64
+            Flat indices of every cell seen occupied in this scan (they are not reported as
+            remembered).
+        free_space : FreeSpace
+            This scan's ray evidence; beams through remembered blind cells are blocked in it.
+        pose : array_like, shape (3,)
+            Robot pose ``(x, y, yaw)`` in ``odom`` [m, m, rad].
+        stamp : float
+            Scan stamp [s].
+        seen_points : numpy.ndarray, shape (M, 2), optional
+            Where in the ``seen_static`` cells the obstacle was seen (the mean of the returns)
+            [m]; their centres if omitted. A remembered cell reports the last of them.
+
+        Returns
+        -------
+        MemoryCells
+        """
+        p = self.params
+        self._follow(geometry, pose, free_space.range_min)
+        self.seen_time[seen_static] = stamp
+        self.seen_travel[seen_static] = self.travel
+        self.seen_points[seen_static] = (geometry.centres(seen_static) if seen_points is None
+                                         else seen_points)
+        stored = ~np.isnan(self.seen_time)
+        stored[seen_cells] = False
+        cells = np.flatnonzero(stored)
+        centres = geometry.centres(cells)
+        half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
+        rho = np.hypot(*(centres - free_space.sensor_xy).T)
+        blind = rho - half < free_space.range_min
+        free_space.block(centres[blind], half[blind])
+        cleared = np.zeros(len(cells), dtype=bool)
+        cleared[~blind] = free_space.visible_free(centres[~blind], half[~blind])
+        age = stamp - self.seen_time[cells]
+        moved = self.travel - self.seen_travel[cells]
+        timeout = np.where(blind, p.blind_timeout, p.static_timeout)
+        trust = 1.0 - np.maximum(age / timeout, moved / p.max_travel)
+        forgotten = ~cleared & (trust < -1e-9)     # stamps are sums of floats: T is inclusive
+        self.seen_time[cells[cleared | forgotten]] = np.nan
+        kept = ~(cleared | forgotten)
+        return MemoryCells(cells[kept], self.seen_points[cells[kept]], trust_value(trust[kept]),
+                           int(np.sum(blind & kept)),
+                           int(np.sum(cleared)), int(np.sum(forgotten)))
+
+
+def ellipse_cells(geometry, centre, a, b, theta):
+    """Flat indices (sorted, unique) of the grid cells on an ellipse's outline.
+
+    Parameters
+    ----------
+    geometry : GridGeometry
+    centre : array_like, shape (2,)
+        Ellipse centre in ``odom`` [m].
+    a, b : float
+        Semi-axes [m].
+    theta : float
+        Orientation of the ``a`` axis [rad].
+    """
+    # Outline samples at most half a cell apart along the arc: no cell on it is skipped.
+    count = max(8, int(math.ceil(2.0 * math.pi * max(a, b) / (0.5 * geometry.resolution))))
+    phase = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
+    cos, sin = math.cos(theta), math.sin(theta)
+    u, v = a * np.cos(phase), b * np.sin(phase)
+    points = np.column_stack([centre[0] + cos * u - sin * v, centre[1] + sin * u + cos * v])
+    rows, cols, inside = geometry.cell_of(points)
+    return np.unique(rows[inside] * geometry.width + cols[inside])

@@ -1,0 +1,269 @@
+"""Obstacle memory: blind zone, free-space clearing, decay bounds, coasting tracks."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dlgp_cbf_ros.perception.grid import robot_centred_geometry
+from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryParams,
+                                            ObstacleMemory)
+from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
+from perception_scenes import beam_angles, BEAMS, Circle, RANGE_MAX, render, Wall
+
+PERIOD = 0.1
+VLP16_RANGE_MIN = 0.9
+
+
+def blinded(ranges, fill):
+    """Ranges as a LiDAR with the VLP-16's 0.9 m minimum range reports them.
+
+    ``fill`` replaces the returns nearer than that: +inf as a real driver (no return), -inf as
+    the simulator (REP-117 'too close').
+    """
+    ranges = ranges.copy()
+    ranges[ranges < VLP16_RANGE_MIN] = fill
+    return ranges
+
+
+def run(scenes, params=None, fill=math.inf, seed=0):
+    """Process ``scenes``: (t, pose, shapes) tuples; yield (t, pose, result) per scan."""
+    rng = np.random.default_rng(seed)
+    pipeline = PerceptionPipeline(params)
+    for t, pose, shapes in scenes:
+        ranges = blinded(render(shapes, pose, t, rng), fill)
+        yield t, pose, pipeline.process(ranges, beam_angles(), pose, t, VLP16_RANGE_MIN,
+                                        RANGE_MAX)
+
+
+def cells_near(cells, centre, radius):
+    return cells[np.hypot(*(cells - np.asarray(centre)).T) <= radius]
+
+
+def approach(shapes, distance=2.0, speed=0.5, duration=6.0):
+    """The robot drives along +x from the origin for ``duration`` s; scenes of ``shapes``."""
+    return [(k * PERIOD, (min(speed * k * PERIOD, distance), 0.0, 0.0), shapes)
+            for k in range(int(round(duration / PERIOD)))]
+
+
+POST = Circle((2.3, 0.45), 0.15)
+
+
+@pytest.mark.parametrize('fill', [math.inf, -math.inf])
+def test_post_in_the_blind_zone_persists_in_the_memory_and_not_without_it(fill):
+    # The robot stops 0.45 m beside a post (surface 0.3 m away): inside the 0.9 m blind zone the
+    # scan has nothing of it; the memory keeps its cells at 100 % (>= 50: occupied) and hands
+    # them to the barrier (cell centres) with zero velocity.
+    scenes = approach([POST], distance=2.3, duration=7.0)
+    memoryless = list(run(scenes, PerceptionParams(memory=None), fill))
+    remembering = list(run(scenes, fill=fill))
+    _, _, last = memoryless[-1]
+    assert len(cells_near(last.cell_centres, POST.start, 0.3)) == 0
+    _, _, last = remembering[-1]
+    assert len(cells_near(last.cell_centres, POST.start, 0.3)) == 0    # not in the scan
+    memory = last.memory
+    near = np.hypot(*(memory.cell_centres - POST.start).T) <= 0.3
+    assert near.sum() >= 4
+    assert np.all(memory.cell_values[near] >= 50) and np.all(memory.cell_values[near] < 100)
+    assert not np.any(memory.cell_velocities[near])
+    assert last.status.blind_cells >= near.sum()
+    # Every remembered post cell is a cell the post's outline passes through (0.5 cell margin).
+    distance = np.abs(np.hypot(*(memory.cell_centres[near] - POST.start).T) - POST.radius)
+    assert np.all(distance <= 0.1 / math.sqrt(2.0) + 0.02)
+    rows, cols = np.divmod(np.flatnonzero(memory.grid), memory.grid.shape[1])
+    assert len(rows) == len(memory.cell_values)
+
+
+def test_remembered_cells_that_become_visible_and_free_are_cleared_at_once():
+    # Seen for 1 s, then the post is gone while in plain view: the next scan's beams pass
+    # through its cells, which leave the memory (no ghost).
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [POST] if k < 10 else []) for k in range(12)]
+    results = [result for _, _, result in run(scenes)]
+    assert len(cells_near(results[9].memory.cell_centres, POST.start, 0.3)) >= 4
+    assert len(cells_near(results[10].memory.cell_centres, POST.start, 0.3)) == 0
+    assert not results[10].memory.tracks        # its track is refuted too
+
+
+def test_hidden_cells_persist_and_beams_through_blind_cells_prove_nothing():
+    # A wall drops in front of the post: the post's cells are occluded, so they stay; and a
+    # post in the blind zone blocks the beams behind it (with +inf a real driver gives the same
+    # reading whether or not it is there), so what it hides stays remembered too.
+    wall = Wall((1.5, -1.0), (1.5, 1.5))
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [POST] if k < 10 else [wall]) for k in range(20)]
+    _, _, last = list(run(scenes))[-1]
+    assert len(cells_near(last.memory.cell_centres, POST.start, 0.3)) >= 4
+    near_post = Circle((0.6, 0.0), 0.1)
+    far_post = Circle((2.0, 0.25), 0.15)
+    scenes = [(k * PERIOD, (-1.0 + 0.1 * min(k, 12), 0.0, 0.0), [near_post, far_post])
+              for k in range(20)]
+    _, _, last = list(run(scenes))[-1]
+    # The robot stands 0.4 m from the near post; the far post is wholly in its shadow.
+    assert len(cells_near(last.cell_centres, far_post.start, 0.25)) == 0
+    assert len(cells_near(last.memory.cell_centres, near_post.start, 0.2)) >= 2
+    assert len(cells_near(last.memory.cell_centres, far_post.start, 0.25)) >= 2
+
+
+def one_cell_memory(params, range_min=VLP16_RANGE_MIN):
+    """A memory that saw one cell at (0.55, 0.05), 0.55 m from a sensor at the origin."""
+    memory = ObstacleMemory(params)
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 4.0)
+    cell = geometry.cell_of(np.array([[0.55, 0.05]]))
+    flat = cell[0] * geometry.width + cell[1]
+    no_evidence = np.full(BEAMS, np.nan)
+    return memory, geometry, flat, no_evidence, range_min
+
+
+def test_blind_cell_is_forgotten_after_its_time_bound_with_trust_decaying():
+    params = MemoryParams(static_timeout=1.0, blind_timeout=3.0, max_travel=100.0)
+    memory, geometry, flat, no_evidence, range_min = one_cell_memory(params)
+    values = []
+    for k in range(40):
+        t = k * PERIOD
+        free = FreeSpace(no_evidence, beam_angles(), (0.0, 0.0, 0.0), range_min, RANGE_MAX)
+        kept = memory.update(geometry, flat if k == 0 else flat[:0], flat if k == 0 else flat[:0],
+                             free, (0.0, 0.0, 0.0), t)
+        values.append(int(kept.values[0]) if len(kept.cells) else 0)
+    # Kept (>= 50) up to 3 s, decaying; forgotten after.
+    assert all(v >= 50 for v in values[1:31]) and values[31:] == [0] * 9
+    assert values[1] == 50 + math.floor(49 * (1.0 - 0.1 / 3.0)) and values[30] == 50
+    assert all(a >= b for a, b in zip(values[1:31], values[2:31]))
+
+
+def test_hidden_cell_outside_the_blind_zone_is_forgotten_after_the_static_timeout():
+    # The same cell with a 0.1 m minimum range is outside the blind zone: the 1 s bound applies.
+    params = MemoryParams(static_timeout=1.0, blind_timeout=3.0, max_travel=100.0)
+    memory, geometry, flat, no_evidence, _ = one_cell_memory(params, range_min=0.1)
+    kept = []
+    for k in range(15):
+        free = FreeSpace(no_evidence, beam_angles(), (0.0, 0.0, 0.0), 0.1, RANGE_MAX)
+        update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free,
+                               (0.0, 0.0, 0.0), k * PERIOD)
+        kept.append(len(update.cells))
+    assert kept[1:11] == [1] * 10 and kept[11:] == [0] * 4
+
+
+def test_remembered_cell_is_forgotten_after_the_travel_bound():
+    # The robot turns in place: 0.9 m of arc at range_min per radian; 1 m of travel is the bound.
+    params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
+    memory, geometry, flat, no_evidence, range_min = one_cell_memory(params)
+    kept = []
+    for k in range(20):
+        yaw = 0.1 * k
+        free = FreeSpace(no_evidence, beam_angles(), (0.0, 0.0, yaw), range_min, RANGE_MAX)
+        update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free,
+                               (0.0, 0.0, yaw), k * PERIOD)
+        kept.append(len(update.cells))
+    turned = [0.1 * k * range_min for k in range(20)]
+    assert kept == [1 if travel <= 1.0 + 1e-9 else 0 for travel in turned]
+
+
+def test_remembered_cells_stay_on_the_odom_lattice_while_the_grid_moves():
+    params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=100.0)
+    memory = ObstacleMemory(params)
+    point = np.array([[1.23, -0.47]])
+    no_evidence = np.full(BEAMS, np.nan)
+    for k in range(30):
+        robot = (0.137 * k, 0.051 * k, 0.0)
+        geometry = robot_centred_geometry(robot[:2], 0.1, 6.0)
+        rows, cols, _ = geometry.cell_of(point)
+        flat = rows * geometry.width + cols
+        free = FreeSpace(no_evidence, beam_angles(), robot, 0.1, RANGE_MAX)
+        update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free, robot,
+                               k * PERIOD)
+        (centre,) = geometry.centres(update.cells) if k else geometry.centres(flat)
+        assert centre == pytest.approx((1.25, -0.45))
+
+
+MOVER = Circle((2.5, -1.2), 0.25, (0.0, 0.5))
+SCREEN = Wall((1.5, -0.2), (1.5, 3.0))
+
+
+def coast_behind_screen(params=None):
+    """A circle crossing at 0.5 m/s goes behind a screen at t = 2 s; the robot stands still.
+
+    Returns the id of its track, the time it was last measured [s] and the results after it.
+    """
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [MOVER] + ([SCREEN] if k >= 20 else []))
+              for k in range(50)]
+    results = list(run(scenes, params))
+    (seen,) = results[19][2].tracks
+    assert math.hypot(seen.vx - 0.0, seen.vy - 0.5) < 0.1
+    last_seen = max(t for t, _, result in results if any(tr.id == seen.id for tr in result.tracks))
+    return seen, last_seen, [(t, result) for t, _, result in results if t > last_seen]
+
+
+def test_coasting_track_moves_with_its_prediction_and_contains_the_obstacle():
+    # Its reported ellipse is the prediction grown by its uncertainty: it must still contain
+    # the circle; its cells move with it, with its velocity and a value >= 50.
+    seen, last_seen, after = coast_behind_screen()
+    coasted = 0
+    for t, result in after:
+        mine = [track for track in result.memory.tracks if track.id == seen.id]
+        if not mine:
+            break
+        (track,) = mine
+        assert track.unseen_time == pytest.approx(t - last_seen)
+        truth = MOVER.centre(t)
+        assert math.hypot(track.x - truth[0], track.y - truth[1]) + MOVER.radius <= track.b
+        assert math.hypot(track.vx - seen.vx, track.vy - seen.vy) < 0.15
+        own = result.memory.cell_track_ids == seen.id
+        cells = result.memory.cell_centres[own]
+        assert len(cells) >= 8 and np.all(result.memory.cell_values[own] >= 50)
+        assert np.hypot(*(cells.mean(axis=0) - (track.x, track.y))) < 0.1
+        assert np.allclose(result.memory.cell_velocities[own], (track.vx, track.vy))
+        coasted += 1
+    assert coasted >= 15
+    assert not any(track.id == seen.id for track in after[-1][1].memory.tracks)
+
+
+def test_coasting_track_is_dropped_after_its_time_budget():
+    seen, last_seen, after = coast_behind_screen(
+        PerceptionParams(memory=MemoryParams(track_timeout=1.0, track_max_std=10.0)))
+    alive = [t - last_seen for t, result in after
+             if any(track.id == seen.id for track in result.memory.tracks)]
+    assert alive == pytest.approx([PERIOD * k for k in range(1, 11)])
+
+
+def test_coasting_track_is_dropped_when_its_covariance_exceeds_the_bound():
+    loose = list(coast_behind_screen(
+        PerceptionParams(memory=MemoryParams(track_timeout=10.0, track_max_std=0.5)))[2])
+    tight = list(coast_behind_screen(
+        PerceptionParams(memory=MemoryParams(track_timeout=10.0, track_max_std=0.2)))[2])
+
+    def lifetime(after):
+        return sum(1 for _, result in after if result.status.coasting_tracks)
+    assert 0 < lifetime(tight) < lifetime(loose) < len(loose)
+
+
+def test_memory_off_reports_no_coasting_track_and_no_remembered_cell():
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [MOVER] + ([SCREEN] if k >= 20 else []))
+              for k in range(25)]
+    for _, _, result in run(scenes, PerceptionParams(memory=None)):
+        assert result.memory is None and result.status.coasting_tracks == 0
+
+
+def test_ellipse_cells_cover_the_outline():
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 4.0)
+    cells = ellipse_cells(geometry, (0.5, -0.3), 0.4, 0.2, 0.3)
+    centres = geometry.centres(cells)
+    local = centres - (0.5, -0.3)
+    cos, sin = math.cos(0.3), math.sin(0.3)
+    u, v = (local @ np.array([[cos, -sin], [sin, cos]])).T
+    radius = np.hypot(u / 0.4, v / 0.2)
+    assert len(cells) >= 16 and np.all(np.abs(radius - 1.0) < 0.5)
+
+
+def test_bad_memory_bounds_and_bad_scans_raise_clear_errors():
+    with pytest.raises(ValueError, match='static_timeout'):
+        ObstacleMemory(MemoryParams(static_timeout=0.0))
+    with pytest.raises(ValueError, match='track_max_std'):
+        PerceptionPipeline(PerceptionParams(memory=MemoryParams(track_max_std=-1.0)))
+    pipeline = PerceptionPipeline()
+    with pytest.raises(ValueError, match='ranges'):
+        pipeline.process(np.ones(5), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
+    with pytest.raises(ValueError, match='finite'):
+        pipeline.process(np.ones(BEAMS), beam_angles(), (math.nan, 0.0, 0.0), 1.0, 0.9,
+                         RANGE_MAX)
+    pipeline.process(np.full(BEAMS, np.nan), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
+    with pytest.raises(ValueError, match='not after'):
+        pipeline.process(np.ones(BEAMS), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
