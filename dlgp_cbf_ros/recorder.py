@@ -2,7 +2,9 @@
 
 One row per simulator step (``sim/state``), completed by the controller's status for the command
 computed at that step (``controller/status``) and by the step's compute time: the wall time from
-the step's odometry arriving here to the command for it arriving here.
+the step's odometry arriving here to the command for it arriving here. The simulator's first
+contact (``contact_*`` keys of ``sim/state``, sent from the contact step on) goes into the
+``contact_*`` columns of those rows.
 """
 
 import time
@@ -12,10 +14,11 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
+from dlgp_cbf_ros.metrics import CONTACT_COLUMNS, TEXT_COLUMNS
 from dlgp_cbf_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_SUB_QOS, read_status)
 
 STATE_FIELDS = ('time', 'x', 'y', 'yaw', 'v', 'w', 'min_clearance', 'min_center_distance',
-                'collided')
+                'collided', 'speed_toward_obstacle') + CONTACT_COLUMNS
 STATUS_FIELDS = {'h': 'h', 'dh_dt': 'dh_dt', 'slack': 'slack', 'v': 'cmd_v', 'w': 'cmd_w'}
 PROGRESS_PERIOD_S = 5.0
 
@@ -66,7 +69,8 @@ class EpisodeRecorder(Node):
 
     def _on_state(self, msg):
         values = read_status(msg)
-        row = {key: _number(values.get(key)) for key in STATE_FIELDS}
+        row = {key: (values.get(key) if key in TEXT_COLUMNS else _number(values.get(key)))
+               for key in STATE_FIELDS}
         row.update({'cmd_v': None, 'cmd_w': None, 'h': None, 'dh_dt': None, 'slack': None,
                     'status': None, 'step_compute_ms': None})
         self.lockstep_timeouts = int(_number(values.get('lockstep_timeouts')) or 0)

@@ -1,4 +1,4 @@
-"""Sim node in an in-process executor: lockstep stepping with a fake controller, timeouts, NaN."""
+"""Sim node in an in-process executor: lockstep with a fake controller, contacts, timeouts, NaN."""
 
 import math
 
@@ -9,9 +9,11 @@ from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import LaserScan
 
+from dlgp_cbf_ros.metrics import compute_metrics, CONTACT_COLUMNS
 from dlgp_cbf_ros.nodes.common import (LATCHED_QOS, make_twist, read_status, RELIABLE_QOS,
                                        SENSOR_SUB_QOS, stamp_key)
 from dlgp_cbf_ros.nodes.sim_node import SimNode
+from dlgp_cbf_ros.recorder import EpisodeRecorder
 
 
 def sim_node(ros_context, executor, **overrides):
@@ -67,3 +69,42 @@ def test_timeouts_advance_with_the_last_command_and_nan_stops_the_robot(
     publisher.publish(make_twist(math.nan, 0.0, stamped=False))
     assert spin(executor, lambda: node.counters['rejected_commands'] == 1, timeout=5.0)
     assert spin(executor, lambda: node.sim.velocity[0] == 0.0, timeout=5.0)
+
+
+def test_contact_reaches_sim_state_and_the_recorded_rows(
+        ros_context, executor, make_node, spin, tmp_path):
+    world = tmp_path / 'wall_ahead.yaml'
+    world.write_text('name: wall_ahead\n'
+                     'robot: {model: burger, preset: paper, start: [0.0, 0.0, 0.0]}\n'
+                     'goal: [5.0, 0.0]\n'
+                     'obstacles: [{name: wall, shape: box, size: [0.2, 2.0, 1.0], '
+                     'position: [1.0, 0.0]}]\n')
+    node = sim_node(ros_context, executor, world=str(world), startup_timeout=30.0)
+    recorder = EpisodeRecorder(context=ros_context, progress=False)
+    executor.add_node(recorder)
+    controller = make_node('fake_controller')
+    publisher = controller.create_publisher(Twist, 'cmd_vel', RELIABLE_QOS)
+    controller.create_subscription(Odometry, 'odom', lambda m: publisher.publish(
+        make_twist(0.5, 0.0, stamped=False)), SENSOR_SUB_QOS)
+    controller.create_subscription(LaserScan, 'scan', lambda m: None, SENSOR_SUB_QOS)
+    states = []
+    controller.create_subscription(DiagnosticStatus, 'sim/state',
+                                   lambda m: states.append(read_status(m)), RELIABLE_QOS)
+
+    assert spin(executor, lambda: recorder.finished and len(states) == len(recorder.rows),
+                timeout=30.0)
+    assert node.episode.state == 'collision'
+    # Contact keys only from the contact step on; the per-step speed on every step.
+    assert all(not set(CONTACT_COLUMNS) & set(state) for state in states[:-1])
+    assert set(CONTACT_COLUMNS) <= set(states[-1])
+    assert all('speed_toward_obstacle' in state for state in states)
+    contact = recorder.rows[-1]
+    assert contact['contact_obstacle'] == 'wall'
+    assert contact['contact_time'] == pytest.approx(node.episode.time)
+    assert contact['contact_x'] == pytest.approx(0.9)
+    assert contact['contact_robot_vx'] == pytest.approx(0.5)
+    assert contact['contact_approach_speed'] == pytest.approx(0.5)
+    assert recorder.rows[-2]['speed_toward_obstacle'] == pytest.approx(0.5)
+    metrics = compute_metrics(recorder.rows, recorder.episode, 'wall_ahead', 'none', 0, 1.0)
+    assert metrics['at_fault_collision'] and not metrics['not_at_fault_collision']
+    assert metrics['min_clearance_m'] == pytest.approx(contact['contact_clearance'])

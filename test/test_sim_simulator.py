@@ -1,4 +1,4 @@
-"""Stepping core: odometry under limits, collisions, goal and time limit, determinism."""
+"""Stepping core: odometry under limits, collisions and contacts, goal, time limit, determinism."""
 
 import math
 
@@ -51,6 +51,57 @@ def test_collision_detected_when_driven_into_an_obstacle(make_sim):
     assert sim.velocity == (0.0, 0.0)
     with pytest.raises(RuntimeError, match='episode ended'):
         sim.step(0.1, 0.0)
+
+
+def test_contact_with_a_static_obstacle_records_point_and_robot_velocity(make_sim):
+    sim = make_sim(straight_world([{'name': 'pole', 'shape': 'cylinder', 'radius': 0.3,
+                                    'position': [2.0, 0.0]}]))
+    assert sim.contact is None
+    while sim.episode.running:
+        sim.step(0.8, 0.0)
+    contact = sim.contact
+    assert contact.time == sim.episode.time
+    assert contact.obstacle == 'pole' and contact.obstacle_velocity == (0.0, 0.0)
+    assert -0.8 * 0.01 <= contact.clearance <= 0.0
+    assert contact.center_distance == pytest.approx(contact.clearance + 0.124)
+    assert contact.point == pytest.approx((1.7, 0.0))
+    assert contact.robot_position == pytest.approx(sim.pose[:2])
+    # The velocity of the contact substep, not the stop that follows it.
+    assert contact.robot_velocity == pytest.approx((0.8, 0.0))
+    assert contact.approach_speed == pytest.approx(0.8)
+
+
+def test_contact_depth_is_kept_when_a_grazing_obstacle_is_gone_by_the_end_of_the_step(make_sim):
+    # A still robot; a cylinder passes at 0.6 m/s with 0.5 mm of overlap at its closest, which
+    # lasts 0.07 s and starts at t = 1.005 s: over before the step ends at 1.1 s.
+    half_chord = math.sqrt(0.424 ** 2 - 0.4235 ** 2)
+    sim = make_sim(straight_world([{'name': 'passer', 'shape': 'cylinder', 'radius': 0.3,
+                                    'position': [0.4235, -(0.6 * 1.005 + half_chord)],
+                                    'velocity': [0.0, 0.6]}]))
+    while sim.episode.running:
+        sim.step(0.0, 0.0)
+    contact = sim.contact
+    assert 1.0 < contact.time <= 1.1 and sim.time == pytest.approx(1.1)
+    assert contact.clearance <= 0.0 < sim.min_clearance()
+    assert contact.obstacle_velocity == (0.0, 0.6)
+    assert contact.robot_velocity == (0.0, 0.0) and contact.approach_speed == 0.0
+
+
+def test_speed_toward_nearest_obstacle_projects_the_robot_velocity(make_sim):
+    sim = make_sim(straight_world([{'shape': 'cylinder', 'radius': 0.5, 'position': [3.0, 4.0]},
+                                   {'shape': 'box', 'size': [1.0, 1.0, 1.0],
+                                    'position': [-9.0, 0.0]}]))
+    assert sim.speed_toward_nearest_obstacle() == 0.0
+    for _ in range(5):
+        sim.step(0.5, 0.0)
+    x = sim.pose[0]
+    # Nearest is the cylinder: the direction to its outline is the one to its centre.
+    expected = sim.velocity[0] * (3.0 - x) / math.hypot(3.0 - x, 4.0)
+    assert sim.speed_toward_nearest_obstacle() == pytest.approx(expected)
+    while sim.pose[0] < 3.5:
+        sim.step(0.5, 0.0)
+    assert sim.speed_toward_nearest_obstacle() < 0.0  # past the cylinder, moving away
+    assert math.isnan(make_sim(straight_world()).speed_toward_nearest_obstacle())
 
 
 def test_clearance_is_center_distance_minus_footprint_radius(make_sim):

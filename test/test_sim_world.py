@@ -118,3 +118,19 @@ def test_surface_distances_of_cylinder_and_rotated_box():
     # Corner region of the rotated box: its corner (0.5, 4.0) is at distance sqrt(0.5^2 + 1^2).
     np.testing.assert_allclose(world.surface_distances(np.array([1.0, 5.0]), 0.0)[1],
                                math.hypot(0.5, 1.0))
+
+
+def test_closest_surface_points_lie_on_the_outline_at_the_surface_distance():
+    world = world_from_dict(minimal(obstacles=[
+        {'shape': 'cylinder', 'radius': 0.5, 'position': [3.0, 0.0]},
+        {'shape': 'box', 'size': [2.0, 1.0, 1.0], 'position': [0.0, 3.0], 'yaw': 0.4}]))
+    snapshot = world.snapshot(0.0)
+    # Points outside and inside both shapes, including the corner regions of the box.
+    for point in np.random.default_rng(0).uniform(-2.0, 5.0, (500, 2)):
+        closest = snapshot.closest_surface_points(point)
+        np.testing.assert_allclose(np.hypot(*(closest - point).T),
+                                   np.abs(snapshot.surface_distances(point)), atol=1e-12)
+        on_outline = [snapshot.surface_distances(c)[i] for i, c in enumerate(closest)]
+        np.testing.assert_allclose(on_outline, 0.0, atol=1e-12)
+    np.testing.assert_allclose(snapshot.closest_surface_points(np.array([3.0, 0.0]))[0],
+                               [3.5, 0.0])

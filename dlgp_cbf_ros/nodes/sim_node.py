@@ -270,8 +270,11 @@ class SimNode(Node):
         values = {'time': self.sim.time, 'x': x, 'y': y, 'yaw': yaw, 'v': v, 'w': w,
                   'min_clearance': self.sim.min_clearance(),
                   'min_center_distance': self.sim.min_center_distance(),
+                  'speed_toward_obstacle': self.sim.speed_toward_nearest_obstacle(),
                   'collided': self.sim.collided, 'episode': self.sim.episode.state,
                   'step': self.sim.steps, **self.counters}
+        if self.sim.contact is not None:
+            values.update(_contact_values(self.sim.contact))
         return make_status('sim/state', EPISODE_LEVELS[self.sim.episode.state],
                            self.sim.episode.state, values)
 
@@ -309,6 +312,25 @@ class SimNode(Node):
         """Close the pybullet client, then destroy the node."""
         self.sim.close()
         super().destroy_node()
+
+
+def _contact_values(contact):
+    """``sim/state`` keys of the first contact (:class:`dlgp_cbf_ros.sim.simulator.Contact`).
+
+    Sent from the step in which the contact happened on (the episode ends with it); the step's
+    own ``min_clearance`` is sampled at the step's end, the contact's at its substep.
+    """
+    return {
+        'contact_time': contact.time, 'contact_clearance': contact.clearance,
+        'contact_center_distance': contact.center_distance, 'contact_obstacle': contact.obstacle,
+        'contact_obstacle_vx': contact.obstacle_velocity[0],
+        'contact_obstacle_vy': contact.obstacle_velocity[1],
+        'contact_x': contact.point[0], 'contact_y': contact.point[1],
+        'contact_robot_x': contact.robot_position[0],
+        'contact_robot_y': contact.robot_position[1],
+        'contact_robot_vx': contact.robot_velocity[0],
+        'contact_robot_vy': contact.robot_velocity[1],
+        'contact_approach_speed': contact.approach_speed}
 
 
 def _diagonal6(values):

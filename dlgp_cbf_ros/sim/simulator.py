@@ -4,7 +4,9 @@ One ``step(v, w)`` advances one sensor period (the lockstep step), in substeps o
 ``max_substep`` seconds: the twist follows the command under the acceleration limits once per
 substep, the pose is integrated exactly, and collision and goal are checked after every substep,
 so a fast robot cannot tunnel through a thin obstacle between scans and the event times are
-resolved to a substep. Randomness (scan noise, odometry noise) comes from generators seeded by
+resolved to a substep. The first contact is recorded as a :class:`Contact` at the substep it is
+detected (the step-time samples can miss its depth: a moving obstacle may have left by the end of
+the step). Randomness (scan noise, odometry noise) comes from generators seeded by
 ``seed``: the same world, seed and command sequence give bit-identical results.
 """
 
@@ -34,6 +36,46 @@ class Episode:
         return self.state == 'running'
 
 
+@dataclass(frozen=True)
+class Contact:
+    """First contact of the footprint with an obstacle, at the substep it was detected.
+
+    Vectors are in ``odom``.
+
+    Attributes
+    ----------
+    time : float
+        Substep time [s] (the collision episode's time).
+    clearance : float
+        Footprint-to-surface distance then [m], <= 0 (minus the overlap depth).
+    center_distance : float
+        Robot centre to the contacted surface then [m].
+    obstacle : str
+        Name of the contacted obstacle (the deepest overlap if several touch at once).
+    obstacle_velocity : tuple of float
+        Its velocity (vx, vy) [m/s]; exactly zero for a static obstacle.
+    point : tuple of float
+        Contact point (x, y) [m]: the point of its outline nearest to the robot centre.
+    robot_position : tuple of float
+        Robot centre (x, y) [m].
+    robot_velocity : tuple of float
+        Velocity of the robot centre (vx, vy) [m/s] in the contact substep (v along the heading).
+    approach_speed : float
+        ``robot_velocity`` projected on the unit vector from the centre to ``point`` [m/s]:
+        positive when the robot moves toward the contact point (the obstacle's motion excluded).
+    """
+
+    time: float
+    clearance: float
+    center_distance: float
+    obstacle: str
+    obstacle_velocity: tuple
+    point: tuple
+    robot_position: tuple
+    robot_velocity: tuple
+    approach_speed: float
+
+
 class Simulator:
     """Kinematic TurtleBot3 in a world of moving primitive obstacles, with a simulated LiDAR.
 
@@ -57,6 +99,8 @@ class Simulator:
         Actual (v [m/s], w [rad/s]).
     collided : bool
         The footprint has touched an obstacle.
+    contact : Contact or None
+        The first contact (None before it).
     episode : Episode
     steps : int
         Steps taken.
@@ -78,6 +122,7 @@ class Simulator:
         self.pose = tuple(float(c) for c in world.robot.start)
         self.velocity = (0.0, 0.0)
         self.collided = False
+        self.contact = None
         self.episode = Episode('running', 0.0, '')
         self.scene = BulletScene(world, gui=gui)
         self.scene.update(0.0, self.pose)
@@ -123,12 +168,51 @@ class Simulator:
         clearance = self._clearance_at(t)
         if clearance <= 0.0:
             self.collided = True
+            self.contact = self._contact_at(t, clearance)
             self.episode = Episode('collision', t, f'footprint touched an obstacle at t={t:.3f} s '
                                    f'(clearance {clearance:.3f} m)')
         elif math.dist(self.pose[:2], self.world.goal) <= self.world.goal_tolerance:
             self.episode = Episode('goal_reached', t, f'within {self.world.goal_tolerance} m of '
                                    f'the goal at t={t:.3f} s')
         return self.episode.running
+
+    def _contact_at(self, t, clearance):
+        """Describe the contact detected at ``t`` (before the robot is stopped)."""
+        index, center_distance, point = self._nearest_surface_at(t)
+        robot_velocity = self._centre_velocity()
+        return Contact(
+            time=t, clearance=float(clearance), center_distance=center_distance,
+            obstacle=self.world.obstacles[index].name,
+            obstacle_velocity=tuple(float(c) for c in self.world.obstacles[index].velocity_at(t)),
+            point=point, robot_position=tuple(self.pose[:2]), robot_velocity=robot_velocity,
+            approach_speed=_speed_toward(self.pose[:2], robot_velocity, point))
+
+    def _centre_velocity(self):
+        """Velocity of the robot centre in ``odom`` (vx, vy) [m/s]."""
+        v, yaw = self.velocity[0], self.pose[2]
+        return (v * math.cos(yaw), v * math.sin(yaw))
+
+    def _nearest_surface_at(self, t):
+        """Return (index, centre distance [m], closest outline point (x, y)) of the nearest one."""
+        snapshot = self.world.snapshot(t)
+        position = np.array(self.pose[:2])
+        distances = snapshot.surface_distances(position)
+        index = int(np.argmin(distances))
+        point = snapshot.closest_surface_points(position)[index]
+        return index, float(distances[index]), (float(point[0]), float(point[1]))
+
+    def speed_toward_nearest_obstacle(self):
+        """Speed of the robot centre toward the nearest obstacle surface now [m/s].
+
+        The centre's actual velocity (v along the heading) projected on the unit vector from the
+        centre to the closest outline point of the obstacle nearest to it: positive when
+        approaching, negative when moving away; the obstacle's own motion is not included.
+        NaN without obstacles.
+        """
+        if not self.world.obstacles:
+            return math.nan
+        _, _, point = self._nearest_surface_at(self.time)
+        return _speed_toward(self.pose[:2], self._centre_velocity(), point)
 
     def _center_distance_at(self, t):
         if not self.world.obstacles:
@@ -208,3 +292,15 @@ class Simulator:
     def close(self):
         """Release the pybullet client."""
         self.scene.close()
+
+
+def _speed_toward(position, velocity, target):
+    """Component of ``velocity`` (2,) [m/s] along the unit vector from ``position`` to ``target``.
+
+    Zero when the two points coincide (no direction is defined).
+    """
+    offset = np.subtract(target, position)
+    length = math.hypot(offset[0], offset[1])
+    if length == 0.0:
+        return 0.0
+    return float(np.dot(velocity, offset) / length)

@@ -198,15 +198,55 @@ class ObstacleSnapshot:
         distance is the distance to the robot's footprint centre line.
         """
         point = finite_array(point_xy, (2,), 'point_xy')
+        return self._distances(point[None, :])[0]
+
+    def surface_distances_many(self, points_xy):
+        """Signed 2-D distance from each of N points to each obstacle surface, shape (N, M) [m].
+
+        ``points_xy`` has shape (N, 2) [m]; row ``n`` is :meth:`surface_distances` of point ``n``.
+        """
+        points = np.asarray(points_xy, dtype=float)
+        if points.ndim != 2:
+            raise ValueError(f'points_xy must have shape (N, 2), got {points.shape}')
+        return self._distances(finite_array(points, (len(points), 2), 'points_xy'))
+
+    def _distances(self, points):
+        offset_x = points[:, :1] - self.centers[:, 0]
+        offset_y = points[:, 1:] - self.centers[:, 1]
+        cos_yaw, sin_yaw = np.cos(self.yaws), np.sin(self.yaws)
+        excess_x = np.abs(cos_yaw * offset_x + sin_yaw * offset_y) - self.half_extents[:, 0]
+        excess_y = np.abs(cos_yaw * offset_y - sin_yaw * offset_x) - self.half_extents[:, 1]
+        box = (np.hypot(np.maximum(excess_x, 0.0), np.maximum(excess_y, 0.0))
+               + np.minimum(np.maximum(excess_x, excess_y), 0.0))
+        cylinder = np.hypot(offset_x, offset_y) - self.half_extents[:, 0]
+        return np.where(self.is_box, box, cylinder)
+
+    def closest_surface_points(self, point_xy):
+        """Point of each obstacle outline nearest to a point, shape (M, 2) [m].
+
+        Its distance to ``point_xy`` is ``abs`` of :meth:`surface_distances`. From inside a box
+        it is on the nearest side; at a cylinder's centre (every outline point is nearest) it is
+        the one on the +x side.
+        """
+        point = finite_array(point_xy, (2,), 'point_xy')
         offsets = point - self.centers
         cos_yaw, sin_yaw = np.cos(self.yaws), np.sin(self.yaws)
         local = np.stack([cos_yaw * offsets[:, 0] + sin_yaw * offsets[:, 1],
                           -sin_yaw * offsets[:, 0] + cos_yaw * offsets[:, 1]], axis=1)
-        excess = np.abs(local) - self.half_extents
-        box = (np.hypot(np.maximum(excess[:, 0], 0.0), np.maximum(excess[:, 1], 0.0))
-               + np.minimum(np.maximum(excess[:, 0], excess[:, 1]), 0.0))
-        cylinder = np.hypot(offsets[:, 0], offsets[:, 1]) - self.half_extents[:, 0]
-        return np.where(self.is_box, box, cylinder)
+        on_box = np.clip(local, -self.half_extents, self.half_extents)
+        inside = np.all(np.abs(local) < self.half_extents, axis=1)
+        # From inside, move the coordinate whose side is nearest out onto that side.
+        side = np.argmin(self.half_extents - np.abs(local), axis=1)
+        rows = np.flatnonzero(inside)
+        sign = np.where(local[rows, side[rows]] < 0.0, -1.0, 1.0)
+        on_box[rows, side[rows]] = sign * self.half_extents[rows, side[rows]]
+        box = self.centers + np.stack([cos_yaw * on_box[:, 0] - sin_yaw * on_box[:, 1],
+                                       sin_yaw * on_box[:, 0] + cos_yaw * on_box[:, 1]], axis=1)
+        length = np.hypot(offsets[:, 0], offsets[:, 1])
+        direction = offsets / np.where(length > 0.0, length, 1.0)[:, None]
+        direction[length == 0.0] = (1.0, 0.0)
+        cylinder = self.centers + self.half_extents[:, :1] * direction
+        return np.where(self.is_box[:, None], box, cylinder)
 
 
 @dataclass(frozen=True)
