@@ -18,3 +18,20 @@ controller_node:
     odom_timeout: 0.5
     constraint_timeout: 0.5
     cmd_in_timeout: 0.5
+    # Nominal command: goal = the paper's go-to-goal (Table I); planner = follow a path planned
+    # on map_topic (launch_all --nominal planner; dlgp_cbf_ros/control/planner.py).
+    nominal: goal
+    map_topic: obstacle_memory
+    map_timeout: 1.0
+    occupied_threshold: 50
+    footprint_radius: 0.124   # Burger; the launcher sets the world's robot model
+    planner_margin: 0.1
+    planner_clearance_distance: 0.3
+    planner_period: 0.2
+    planner_lookahead: 0.5
+    planner_hysteresis: 0.25
+    planner_mover_speed: 0.1   # tracked movers this fast are left to the safety filter
+    # Stall report (no progress while the nominal asks for motion; the command is unchanged).
+    stall_window: 3.0
+    stall_progress_ratio: 0.1
+    stall_min_nominal_speed: 0.02

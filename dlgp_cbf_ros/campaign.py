@@ -21,15 +21,19 @@ from dataclasses import asdict, dataclass
 import json
 import math
 from pathlib import Path
+import re
 import subprocess
 import sys
 
 import numpy as np
 from scipy import stats
 
-from dlgp_cbf_ros.launch_all import METHODS
+from dlgp_cbf_ros.control.planner import NOMINALS
+from dlgp_cbf_ros.launch_all import METHODS, PROFILES, run_name
 
 RUN_TIMEOUT_S = 1800.0
+# Names of generated worlds: <family>_<seed>_<index> (dlgp_cbf_ros.worldgen).
+GENERATED_WORLD = re.compile(r'^(.+)_\d+_\d{3,}$')
 
 
 @dataclass(frozen=True)
@@ -40,25 +44,37 @@ class Job:
     method: str
     seed: int
     out: str
+    nominal: str = 'goal'
+    profile: str = 'default'
 
 
 def expand_worlds(specs, out_dir):
-    """Turn ``--worlds`` arguments into world file paths (generating random ones on demand)."""
+    """Turn ``--worlds`` arguments into world file paths, generating worlds on demand.
+
+    A spec ``<family>:N=<count>[,seed=S]`` (families: ``dlgp_cbf_ros.worldgen.FAMILIES``;
+    a leading ``worlds/`` is ignored) writes that many worlds of the family as YAML under
+    ``<out_dir>/worlds/``; any other spec is a world file.
+
+    Raises
+    ------
+    ValueError
+        For a missing world file, an unknown family or a bad option (the message lists the
+        families and the accepted form).
+    """
+    from dlgp_cbf_ros import worldgen
     paths = []
     for spec in specs:
-        if spec.startswith('random:') or spec.startswith('worlds/random:'):
-            options = dict(item.split('=', 1) for item in spec.split(':', 1)[1].split(','))
-            unknown = set(options) - {'N', 'seed'}
-            if unknown or 'N' not in options:
-                raise ValueError(f'bad random world spec {spec!r}: use random:N=<count>[,seed=S]')
-            from dlgp_cbf_ros.worldgen import write_random_worlds
-            paths += write_random_worlds(int(options['N']), int(options.get('seed', 0)),
-                                         Path(out_dir) / 'worlds')
-        else:
-            path = Path(spec)
-            if not path.is_file():
-                raise ValueError(f'world file not found: {spec}')
+        path = Path(spec)
+        if path.is_file():
             paths.append(path)
+        elif ':' in spec:
+            family, count, seed = worldgen.parse_family_spec(spec.removeprefix('worlds/'))
+            paths += worldgen.write_worlds(family, count, seed, Path(out_dir) / 'worlds')
+        elif spec in worldgen.FAMILIES:
+            raise ValueError(f'world file not found: {spec} (to generate worlds of the family '
+                             f'use {spec}:N=<count>[,seed=S])')
+        else:
+            raise ValueError(f'world file not found: {spec}')
     return paths
 
 
@@ -72,8 +88,9 @@ def run_job(job, resume=False):
     if resume and stored.is_file():
         return {'job': asdict(job), 'metrics': json.loads(stored.read_text())}
     command = [sys.executable, '-m', 'dlgp_cbf_ros.launch_all', '--world', job.world,
-               '--method', job.method, '--seed', str(job.seed), '--out', job.out,
-               '--quiet', '--no-figures']
+               '--method', job.method, '--nominal', job.nominal, '--profile', job.profile,
+               '--seed', str(job.seed),
+               '--out', job.out, '--quiet', '--no-figures']
     try:
         result = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -90,6 +107,25 @@ def progress_bar(done, total, width=24):
     return f'[{"#" * filled}{"." * (width - filled)}] {done:>{len(str(total))}}/{total}'
 
 
+def describe_outcome(metrics):
+    """One-line outcome of a run.
+
+    E.g. ``reached in 21.3 s``, ``time limit`` or
+    ``collision, at fault (pole: static, robot approach 0.41 m/s)``.
+    """
+    if not metrics['collided']:
+        return (f'reached in {metrics["arrival_time_s"]:.1f} s' if metrics['reached_goal']
+                else 'time limit')
+    fault = metrics.get('at_fault_collision')
+    if fault is None:
+        return 'collision (fault unknown: no contact record)'
+    obstacle_speed = metrics['contact_obstacle_speed_m_s']
+    motion = 'static' if obstacle_speed == 0.0 else f'moving at {obstacle_speed:.2f} m/s'
+    return (f'collision, {"at fault" if fault else "not at fault"} '
+            f'({metrics["contact_obstacle"]}: {motion}, robot approach '
+            f'{metrics["contact_approach_speed_m_s"]:.2f} m/s)')
+
+
 def run_campaign(jobs, executor, report=print, resume=False):
     """Submit every job to ``executor`` and collect the results as they complete."""
     futures = [executor.submit(run_job, job, resume) for job in jobs]
@@ -98,13 +134,8 @@ def run_campaign(jobs, executor, report=print, resume=False):
         result = future.result()
         results.append(result)
         job = result['job']
-        if 'metrics' in result:
-            metrics = result['metrics']
-            outcome = ('collision' if metrics['collided'] else
-                       f'reached in {metrics["arrival_time_s"]:.1f} s' if metrics['reached_goal']
-                       else 'time limit')
-        else:
-            outcome = f'FAILED: {result["error"]}'
+        outcome = (describe_outcome(result['metrics']) if 'metrics' in result
+                   else f'FAILED: {result["error"]}')
         report(f'{progress_bar(done, len(jobs))} {Path(job["world"]).stem} {job["method"]}: '
                f'{outcome}')
     return results
@@ -124,37 +155,78 @@ def mean_interval(values, confidence=0.95):
 
 
 def summarise(results, methods):
-    """Per-method success/collision rates and clearance/arrival statistics."""
+    """Per-method outcome rates, collision accounting and clearance/arrival statistics.
+
+    ``at_fault_collisions`` / ``not_at_fault_collisions`` count the collided runs by the fault
+    rule of :mod:`dlgp_cbf_ros.metrics` (a run stored without a contact record counts in
+    neither); ``time_limit_rate`` is the share of runs that neither reached nor collided;
+    ``max_speed_toward_obstacle_in_unsafe_set`` is the largest over the runs [m/s].
+    """
     summary = {}
     for method in methods:
         runs = [r for r in results if r['job']['method'] == method]
         ok = [r['metrics'] for r in runs if 'metrics' in r]
         reached = [m for m in ok if m['reached_goal'] and not m['collided']]
+        timed_out = [m for m in ok if not m['reached_goal'] and not m['collided']]
+        speeds = [m.get('max_speed_toward_obstacle_in_unsafe_set') for m in ok]
+        speeds = [v for v in speeds if v is not None]
         summary[method] = {
             'runs': len(runs),
             'failed_runs': len(runs) - len(ok),
             'success_rate': len(reached) / len(runs) if runs else None,
             'collision_rate': sum(m['collided'] for m in ok) / len(runs) if runs else None,
+            'at_fault_collisions': sum(m.get('at_fault_collision') is True for m in ok),
+            'not_at_fault_collisions': sum(m.get('not_at_fault_collision') is True for m in ok),
+            'time_limit_rate': len(timed_out) / len(runs) if runs else None,
+            'unsafe_belief_fraction': mean_interval(
+                [m.get('unsafe_belief_fraction') for m in ok]),
+            'max_speed_toward_obstacle_in_unsafe_set': max(speeds) if speeds else None,
             'min_clearance_m': mean_interval([m['min_clearance_m'] for m in ok]),
             'arrival_time_s': mean_interval([m['arrival_time_s'] for m in reached]),
         }
     return summary
 
 
+def world_family(world):
+    """Return a world file's family: clutter for a generated clutter_0_017.yaml, else the stem."""
+    match = GENERATED_WORLD.match(Path(world).stem)
+    return match.group(1) if match else Path(world).stem
+
+
+def summarise_by_family(results, methods):
+    """{family: :func:`summarise` of that family's runs}, families in order of appearance."""
+    families = {}
+    for result in results:
+        families.setdefault(world_family(result['job']['world']), []).append(result)
+    return {family: summarise(runs, methods) for family, runs in families.items()}
+
+
 def format_summary(summary):
     """Markdown table of :func:`summarise`'s result."""
-    def interval(triple, digits):
+    def interval(triple, digits, scale=1.0):
         mean, low, high = triple
         if mean is None:
             return '-'
         if low is None:
-            return f'{mean:.{digits}f}'
-        return f'{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]'
-    lines = ['| method | runs | success | collision | min. clearance (m), mean [95 % CI] | '
-             'arrival (s), mean [95 % CI] |', '|---|---|---|---|---|---|']
+            return f'{scale * mean:.{digits}f}'
+        return f'{scale * mean:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]'
+
+    def rate(value):
+        return '-' if value is None else f'{value:.0%}'
+
+    lines = ['| method | runs | success | collision | at fault | not at fault | time limit | '
+             'unsafe belief (% of steps), mean [95 % CI] | '
+             'max. speed toward obstacle at h < 0 (m/s) | '
+             'min. clearance (m), mean [95 % CI] | arrival (s), mean [95 % CI] |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for method, row in summary.items():
-        lines.append(f'| {method} | {row["runs"]} | {row["success_rate"]:.0%} | '
-                     f'{row["collision_rate"]:.0%} | {interval(row["min_clearance_m"], 3)} | '
+        top_speed = row['max_speed_toward_obstacle_in_unsafe_set']
+        speed = '-' if top_speed is None else f'{top_speed:.2f}'
+        lines.append(f'| {method} | {row["runs"]} | {rate(row["success_rate"])} | '
+                     f'{rate(row["collision_rate"])} | {row["at_fault_collisions"]} | '
+                     f'{row["not_at_fault_collisions"]} | {rate(row["time_limit_rate"])} | '
+                     f'{interval(row["unsafe_belief_fraction"], 1, 100.0)} | {speed} | '
+                     f'{interval(row["min_clearance_m"], 3)} | '
                      f'{interval(row["arrival_time_s"], 1)} |')
     return '\n'.join(lines)
 
@@ -167,6 +239,11 @@ def parse_args(argv):
     parser.add_argument('--methods', nargs='+', default=['all'],
                         choices=('all',) + METHODS)
     parser.add_argument('--seed', type=int, default=0, help='simulator seed of every run')
+    parser.add_argument('--nominal', default='goal', choices=NOMINALS,
+                        help="nominal command of every run (goal: the paper's go-to-goal); "
+                             'runs go to runs/<world>/<method>[_planner]')
+    parser.add_argument('--profile', default='default', choices=PROFILES,
+                        help='configuration profile of every run (launch_all --profile)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--out', type=Path, default=Path('results/campaign'))
     parser.add_argument('--resume', action='store_true',
@@ -186,7 +263,9 @@ def main(argv=None):
     except ValueError as error:
         print(f'campaign: error: {error}', file=sys.stderr)
         return 2
-    jobs = [Job(str(world), method, args.seed, str(args.out / 'runs' / world.stem / method))
+    jobs = [Job(str(world), method, args.seed,
+                str(args.out / 'runs' / world.stem / run_name(method, args.nominal)),
+                args.nominal, args.profile)
             for world in worlds for method in args.methods]
     print(f'{len(jobs)} runs ({len(worlds)} worlds x {len(args.methods)} methods) on '
           f'{args.workers} workers', flush=True)
@@ -201,12 +280,20 @@ def main(argv=None):
         return 130
     executor.shutdown()
     summary = summarise(results, args.methods)
+    families = summarise_by_family(results, args.methods)
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / 'runs.jsonl', 'w') as handle:
         for result in results:
             handle.write(json.dumps(result) + '\n')
-    (args.out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    table = format_summary(summary)
+    (args.out / 'summary.json').write_text(json.dumps(
+        {'nominal': args.nominal, 'profile': args.profile, 'all': summary,
+         'families': families}, indent=2) + '\n')
+    sections = [f'Nominal `{args.nominal}`, profile `{args.profile}`, seed {args.seed}.', '',
+                '### All worlds', '', format_summary(summary)]
+    if len(families) > 1:
+        for family, family_summary in families.items():
+            sections += ['', f'### {family}', '', format_summary(family_summary)]
+    table = '\n'.join(sections)
     (args.out / 'summary.md').write_text(table + '\n')
     print()
     print(table)

@@ -4,9 +4,11 @@ Runs ``launch_all`` once per method (each in its own process and ROS domain, loc
 prints the paper's Table I beside the measured rows, and writes into ``--out``:
 ``table.md``, ``table.json``, ``trajectories.png`` (paper Figs. 2 and 4), ``distance_dhdt.png``
 (paper Fig. 3), ``barrier_field.png`` (paper Fig. 1) and one sub-directory per method with that
-run's ``metrics.json``, ``trajectory.csv`` and ``params.yaml``.
+run's ``metrics.json``, ``trajectory.csv`` and ``params.yaml`` (``<method>``, or
+``<method>_planner`` with ``--nominal planner``; the paper's Table I is the default go-to-goal).
 
     python -m dlgp_cbf_ros.experiment [--world paper] [--seed 0] [--out results/paper]
+        [--nominal goal|planner]
 """
 
 import argparse
@@ -17,7 +19,8 @@ import subprocess
 import sys
 import time
 
-from dlgp_cbf_ros.launch_all import METHODS
+from dlgp_cbf_ros.control.planner import NOMINALS
+from dlgp_cbf_ros.launch_all import METHODS, PROFILES, run_name
 from dlgp_cbf_ros.metrics import read_trajectory_csv
 from dlgp_cbf_ros.resources import world_path
 
@@ -27,7 +30,8 @@ PAPER_TABLE = {
     'gp_cbf': (0.161, 33.766, 0.143, 0.575),
     'dlgp_cbf': (0.346, 30.533, 0.112, 0.339),
 }
-METHOD_LABELS = {'mpc_dcbf': 'MPC-DCBF', 'gp_cbf': 'GP-CBF', 'dlgp_cbf': 'DLGP-CBF (ours)'}
+METHOD_LABELS = {'mpc_dcbf': 'MPC-DCBF', 'gp_cbf': 'GP-CBF', 'dlgp_cbf': 'DLGP-CBF (ours)',
+                 'dlgp_cbf_plus': 'DLGP-CBF+ (not in the paper)'}
 
 
 def parse_args(argv):
@@ -37,6 +41,11 @@ def parse_args(argv):
     parser.add_argument('--world', default='paper', help='world YAML path or name')
     parser.add_argument('--methods', nargs='+', default=list(METHODS), choices=METHODS)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--nominal', default='goal', choices=NOMINALS,
+                        help="nominal command of every run (goal: the paper's go-to-goal)")
+    parser.add_argument('--profile', default='paper', choices=PROFILES,
+                        help="paper (default): the published experiment's perception, for "
+                             'Table I; default: the configuration for users')
     parser.add_argument('--out', type=Path, default=Path('results/paper'))
     parser.add_argument('--workers', type=int, default=1,
                         help='methods run in parallel (1 keeps compute times comparable)')
@@ -52,10 +61,11 @@ def parse_args(argv):
 
 def run_method(args, method):
     """Run one method through ``launch_all`` in a child process; return its metrics dict."""
-    out = args.out / method
+    out = args.out / run_name(method, args.nominal)
     command = [sys.executable, '-m', 'dlgp_cbf_ros.launch_all', '--world', str(args.world),
-               '--method', method, '--mode', 'lockstep', '--seed', str(args.seed),
-               '--out', str(out), '--no-figures']
+               '--method', method, '--nominal', args.nominal, '--profile', args.profile,
+               '--mode', 'lockstep',
+               '--seed', str(args.seed), '--out', str(out), '--no-figures']
     for extra in args.params:
         command += ['--params', str(extra)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -83,11 +93,12 @@ def format_table(results):
     for method in METHODS:
         if method not in results:
             continue
-        paper = PAPER_TABLE[method]
         ours = results[method]
         label = METHOD_LABELS[method]
-        lines.append(f'| {label} | paper | {paper[0]:.3f} | {paper[1]:.3f} | {paper[2]:.3f} | '
-                     f'{paper[3]:.3f} | yes | no | - | - | - |')
+        if method in PAPER_TABLE:
+            paper = PAPER_TABLE[method]
+            lines.append(f'| {label} | paper | {paper[0]:.3f} | {paper[1]:.3f} | '
+                         f'{paper[2]:.3f} | {paper[3]:.3f} | yes | no | - | - | - |')
         lines.append(
             f'| {label} | measured | {_fmt(ours["min_clearance_m"])} | '
             f'{_fmt(ours["arrival_time_s"])} | {_fmt(ours["linear_velocity_variance"])} | '
@@ -118,14 +129,16 @@ def main(argv=None):
     (args.out / 'table.md').write_text(table + '\n')
     (args.out / 'table.json').write_text(json.dumps(
         {'paper': {m: dict(zip(('min_distance_m', 'arrival_time_s', 'linear_variance',
-                                'angular_variance'), PAPER_TABLE[m])) for m in results},
+                                'angular_variance'), PAPER_TABLE[m]))
+                   for m in results if m in PAPER_TABLE},
          'measured': results}, indent=2) + '\n')
     print()
     print(table)
     from dlgp_cbf_ros.figures.barrier_field import draw_barrier_field
     from dlgp_cbf_ros.figures.runs import draw_run_figures
     from dlgp_cbf_ros.sim.world import load_world
-    rows = {method: read_trajectory_csv(args.out / method / 'trajectory.csv')
+    rows = {method: read_trajectory_csv(args.out / run_name(method, args.nominal)
+                                        / 'trajectory.csv')
             for method in results}
     figures = draw_run_figures(load_world(args.world), rows, args.out)
     figures.append(draw_barrier_field(args.out / 'barrier_field.png'))

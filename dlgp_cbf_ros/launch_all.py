@@ -26,12 +26,17 @@ import time
 
 import yaml
 
+from dlgp_cbf_ros.control.planner import NOMINALS
 from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
 from dlgp_cbf_ros.metrics import compute_metrics, write_trajectory_csv
 from dlgp_cbf_ros.resources import config_path, world_path
 
-METHODS = ('dlgp_cbf', 'gp_cbf', 'mpc_dcbf')
-BARRIER_OF_METHOD = {'dlgp_cbf': 'dlgp_cbf', 'gp_cbf': 'gp_cbf', 'mpc_dcbf': None}
+METHODS = ('dlgp_cbf', 'gp_cbf', 'mpc_dcbf', 'dlgp_cbf_plus')
+BARRIER_OF_METHOD = {'dlgp_cbf': 'dlgp_cbf', 'gp_cbf': 'gp_cbf', 'mpc_dcbf': None,
+                     'dlgp_cbf_plus': 'dlgp_cbf_plus'}
+# default: the package's configuration for users (obstacle memory on, mean-return cell points);
+# paper: config/profile_paper.yaml on top, the perception of the published experiment (Table I).
+PROFILES = ('default', 'paper')
 EPISODE_ENDS = ('goal_reached', 'collision', 'time_limit')
 CHAIN_SETTLE_S = 0.5
 
@@ -46,10 +51,17 @@ def parse_args(argv):
         prog='launch_all', description='Run one episode of the DLGP-CBF stack in simulation.')
     parser.add_argument('--world', default='paper', help='world YAML path or name in worlds/')
     parser.add_argument('--method', default='dlgp_cbf', choices=METHODS)
+    parser.add_argument('--nominal', default='goal', choices=NOMINALS,
+                        help="nominal command: goal (the paper's go-to-goal) or planner (a path "
+                             'planned on the map; for mpc_dcbf its reference path)')
+    parser.add_argument('--profile', default='default', choices=PROFILES,
+                        help='default: the configuration for users; paper: the published '
+                             "experiment's perception (config/profile_paper.yaml)")
     parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'))
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', type=Path, default=None,
-                        help='output directory (default results/<world>/<method>)')
+                        help='output directory (default results/<world>/<run name>, see '
+                             'run_name)')
     parser.add_argument('--gui', action='store_true', help='pybullet GUI (needs a display)')
     parser.add_argument('--params', type=Path, action='append', default=[],
                         help='extra ROS parameter YAML, applied last (repeatable)')
@@ -71,6 +83,11 @@ def parse_args(argv):
     return args
 
 
+def run_name(method, nominal):
+    """Directory name of a run: the method, suffixed with the nominal unless it is goal."""
+    return method if nominal == 'goal' else f'{method}_{nominal}'
+
+
 def stack_nodes(method):
     """Return the node names taking part for ``method``, in start order."""
     nodes = ['sim_node', 'perception_node']
@@ -80,18 +97,20 @@ def stack_nodes(method):
     return nodes
 
 
-def parameter_files(method):
-    """Return the packaged YAML files for ``method`` (later files override earlier ones)."""
+def parameter_files(method, profile='default'):
+    """Return the packaged YAML files for ``method`` and ``profile`` (later ones override)."""
     files = [config_path('common'), config_path('sim'), config_path('perception')]
     if BARRIER_OF_METHOD[method] is not None:
         files.append(config_path(f'barrier_{BARRIER_OF_METHOD[method]}'))
     files.append(config_path(f'controller_{method}'))
+    if profile != 'default':
+        files.append(config_path(f'profile_{profile}'))
     return files
 
 
 def run_overrides(args, world):
     """Per-node parameters fixed by this run (world, mode, seed, goal, robot limits)."""
-    from dlgp_cbf_ros.sim.robot import PRESETS
+    from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
     preset = PRESETS[world.robot.preset]
     sync_mode = 'exact' if args.mode == 'lockstep' else 'latest'
     common = {'use_sim_time': True, 'sync_mode': sync_mode}
@@ -104,9 +123,12 @@ def run_overrides(args, world):
                      # timeout, shorter, ends a stalled run before the simulator gives up.
                      'lockstep_timeout': 2.0 * args.stall_timeout},
         'perception_node': {},
-        'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf'},
+        'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf',
+                         'footprint_radius': float(MODELS[world.robot.model].footprint_radius)},
         'controller_node': {
             'method': args.method,
+            'nominal': args.nominal,
+            'footprint_radius': float(MODELS[world.robot.model].footprint_radius),
             'goal': [float(world.goal[0]), float(world.goal[1])],
             'max_linear_speed': float(preset['max_linear_speed']),
             'max_angular_speed': float(preset['max_angular_speed']),
@@ -267,6 +289,8 @@ def write_outputs(args, world, recorder, wall_time):
     metrics = compute_metrics(recorder.rows, recorder.episode, world.name, args.method,
                               args.seed, wall_time, recorder.episode_time)
     metrics['lockstep_timeouts'] = recorder.lockstep_timeouts
+    metrics['nominal'] = args.nominal
+    metrics['profile'] = args.profile
     # Speed of the episode loop itself: node start-up and imports are not part of it.
     episode_wall = recorder.episode_wall_time
     metrics['real_time_factor'] = (
@@ -290,13 +314,13 @@ def main(argv=None):
         print(f'launch_all: error: {error}', file=sys.stderr)
         return 2
     if args.out is None:
-        args.out = Path('results') / world.name / args.method
+        args.out = Path('results') / world.name / run_name(args.method, args.nominal)
     args.out.mkdir(parents=True, exist_ok=True)
     domain_id = reserve_domain_id(args.domain_id)
     env = localhost_environment(domain_id)
     os.environ.update({key: env[key] for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE',
                                                  'ROS_DOMAIN_ID')})
-    files = parameter_files(args.method)
+    files = parameter_files(args.method, args.profile)
     files.append(write_run_parameters(args.out, run_overrides(args, world)))
     files += [extra.resolve() for extra in args.params]
     holder = []

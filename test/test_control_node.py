@@ -1,25 +1,27 @@
-"""Controller node in-process: exact pairing, watchdog, filter mode, rejected inputs."""
+"""Controller node in-process: exact pairing, watchdog, filter mode, rejected inputs, planner."""
 
 import math
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.control.leading_point import leading_point
-from dlgp_cbf_ros.nodes.common import (make_cloud, read_status, RELIABLE_QOS, sec_to_stamp,
-                                       STAGE_QOS, stamp_key)
+from dlgp_cbf_ros.nodes.common import (make_cloud, MAP_QOS, read_status, RELIABLE_QOS,
+                                       sec_to_stamp, STAGE_QOS, stamp_key)
+from dlgp_cbf_ros.control.mpc_dcbf import TRACK_FIELDS
 from dlgp_cbf_ros.nodes.controller_node import ControllerNode
 
 L = 0.1
 PERIOD = 0.05
 TIMEOUT = 0.3
+MAP_TOPIC = 'test_map'
 
 
 class Harness:
@@ -41,16 +43,21 @@ class Harness:
         self.constraint = self.io.create_publisher(PointCloud2, 'barrier/constraint',
                                                    STAGE_QOS)
         self.cmd_in = self.io.create_publisher(Twist, 'cmd_vel_in', RELIABLE_QOS)
-        self.commands, self.statuses = [], []
+        self.map = self.io.create_publisher(OccupancyGrid, MAP_TOPIC, MAP_QOS)
+        self.tracks = self.io.create_publisher(PointCloud2, 'tracked_obstacles', STAGE_QOS)
+        self.commands, self.statuses, self.diagnostics = [], [], []
         self.io.create_subscription(TwistStamped, 'cmd_vel', self.commands.append, RELIABLE_QOS)
         self.io.create_subscription(DiagnosticStatus, 'controller/status', self.statuses.append,
                                     RELIABLE_QOS)
+        self.io.create_subscription(DiagnosticArray, 'diagnostics', self.diagnostics.append, 10)
         self.time = 100.0
 
     def wait_for_connections(self, spin):
         publishers = [self.odom, self.constraint, self.clock]
         if self.node.params.mode == 'filter':
             publishers.append(self.cmd_in)
+        if self.node.params.nominal == 'planner':
+            publishers += [self.map, self.tracks]
         assert spin(self.executor, lambda: all(p.get_subscription_count() > 0
                                                for p in publishers), timeout=5.0)
 
@@ -78,6 +85,34 @@ class Harness:
                        'dh_dt': [constraint['dh_dt']]}
             columns = {k: np.asarray(v, dtype=np.float64) for k, v in columns.items()}
         self.constraint.publish(make_cloud(header, columns))
+
+    def publish_map(self, stamp, walls, size=12.0, centre=(0.0, 0.0), discs=(), tracks=()):
+        """Publish a robot-centred OccupancyGrid (0.1 m) with the cells of ``walls`` and
+        ``discs`` ((x, y, r) [m]) at 100, and ``tracks`` (rows of TRACK_FIELDS) of its stamp.
+        """
+        resolution, cells = 0.1, int(round(size / 0.1))
+        values = np.zeros((cells, cells), dtype=np.int8)
+        origin = np.asarray(centre) - size / 2
+        for start, end in walls:
+            for point in np.linspace(start, end, 200):
+                col, row = np.floor((point - origin) / resolution).astype(int)
+                values[row, col] = 100
+        rows, cols = np.mgrid[0:cells, 0:cells]
+        for x, y, radius in discs:
+            values[np.hypot(origin[0] + (cols + 0.5) * resolution - x,
+                            origin[1] + (rows + 0.5) * resolution - y) <= radius] = 100
+        header = Header(stamp=sec_to_stamp(stamp), frame_id='odom')
+        tracks = np.asarray(tracks, dtype=np.float64).reshape(-1, len(TRACK_FIELDS))
+        columns = {name: tracks[:, i].copy() for i, name in enumerate(TRACK_FIELDS)}
+        columns['id'] = np.arange(len(tracks), dtype=np.int32)
+        self.tracks.publish(make_cloud(header, columns))
+        msg = OccupancyGrid(header=header)
+        msg.info.resolution = resolution
+        msg.info.width = msg.info.height = cells
+        msg.info.origin.position.x, msg.info.origin.position.y = origin
+        msg.info.origin.orientation.w = 1.0
+        msg.data = values.ravel().tolist()
+        self.map.publish(msg)
 
     def wait_commands(self, spin, count):
         assert spin(self.executor, lambda: len(self.commands) >= count
@@ -212,3 +247,114 @@ def test_mpc_method_pairs_odometry_with_tracked_obstacles_of_the_same_stamp(
     assert spin(executor, lambda: len(commands) == 1, timeout=10.0)
     assert stamp_key(commands[0].header.stamp) == stamp_key(stamp)
     assert 0.1 - 1e-6 <= commands[0].twist.linear.x <= 0.22 + 1e-6
+
+
+PLANNER = {'nominal': 'planner', 'map_topic': MAP_TOPIC, 'goal': [4.05, 0.05],
+           'nominal_speed': 0.3, 'planner_period': 0.2}
+WALL = ((2.05, -1.5), (2.05, 1.6))
+
+
+def test_planner_nominal_steers_around_a_wall_the_go_to_goal_drives_into(
+        harness_factory, spin):
+    harness = harness_factory(**PLANNER)
+    harness.publish_map(100.0, [WALL])
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 1)
+    status = harness.last_status()
+    assert status['nominal'] == 'planner' and status['planner'].startswith('planned')
+    u_nom = np.array([float(status['u_nom_x']), float(status['u_nom_y'])])
+    assert np.hypot(*u_nom) == pytest.approx(0.3)
+    assert abs(u_nom[1]) > 0.1                  # the go-to-goal would point straight at +x
+    assert status['status'] == 'solved' and status['stalled'] == 'False'
+
+
+def test_exact_sync_step_that_replans_waits_for_the_map_of_its_stamp(harness_factory, spin):
+    harness = harness_factory(**PLANNER)
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    spin(harness.executor, lambda: False, timeout=0.3)
+    assert harness.commands == []
+    harness.publish_map(100.0, [WALL])
+    harness.wait_commands(spin, 1)
+    # 0.1 s later no replan is due: the step does not wait for a map.
+    harness.publish_pair(100.1, [0.06, 0.05, 0.0])
+    harness.wait_commands(spin, 2)
+    assert harness.node.counters['replans'] == 1
+    assert [stamp_key(c.header.stamp) for c in harness.commands] == [
+        stamp_key(sec_to_stamp(100.0)), stamp_key(sec_to_stamp(100.1))]
+
+
+def test_no_path_stops_the_robot_and_says_so_on_status_and_diagnostics(harness_factory, spin):
+    harness = harness_factory(**dict(PLANNER, goal=[3.05, 0.05]))
+    box = [((2.05, -1.0), (2.05, 1.0)), ((2.05, 1.0), (4.05, 1.0)),
+           ((4.05, 1.0), (4.05, -1.0)), ((4.05, -1.0), (2.05, -1.0))]
+    harness.publish_map(100.0, box)
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 1)
+    twist = harness.commands[-1].twist
+    assert (twist.linear.x, twist.angular.z) == (0.0, 0.0)
+    status = harness.last_status()
+    assert status['status'] == 'stopped' and status['reason'].startswith('no path: ')
+    assert status['planner'].startswith('no_path')
+    assert spin(harness.executor, lambda: any(
+        'no path' in s.message for a in harness.diagnostics for s in a.status), timeout=5.0)
+    assert harness.node.counters['no_path'] == 1
+
+
+def test_filter_mode_reports_a_stall_and_leaves_the_command_to_the_filter(
+        harness_factory, spin):
+    harness = harness_factory(mode='filter', stall_window=1.0)
+    msg = Twist()
+    msg.linear.x = 0.2
+    harness.cmd_in.publish(msg)
+    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    # Forward motion of the leading point is forbidden: the filter holds the robot.
+    blocked = {'h': 0.0, 'grad': [-1.0, 0.0], 'dh_dt': 0.0}
+    for k in range(15):
+        harness.publish_pair(100.0 + 0.1 * k, [0.0, 0.0, 0.0], blocked)
+        harness.wait_commands(spin, k + 1)
+    statuses = [read_status(s) for s in harness.statuses]
+    assert [s['stalled'] for s in statuses] == ['False'] * 10 + ['True'] * 5
+    assert statuses[-1]['reason'].startswith('stalled: ')
+    assert statuses[-1]['nominal'] == 'cmd_vel_in'
+    # Before and after the stall is reported the command is the filter's stop, no more.
+    commands = np.array([(c.twist.linear.x, c.twist.angular.z) for c in harness.commands])
+    assert np.max(np.abs(commands)) < 1e-9
+    assert harness.node.counters['stalls'] == 1
+
+
+@pytest.mark.parametrize('speed', [0.0, 0.5])
+def test_planner_leaves_moving_tracks_to_the_filter_and_plans_around_static_ones(
+        harness_factory, spin, speed):
+    harness = harness_factory(**PLANNER)
+    obstacle = (1.05, 0.05, 0.3)
+    harness.publish_map(100.0, [], discs=[obstacle],
+                        tracks=[[*obstacle[:2], 0.3, 0.3, 0.0, 0.0, speed, 0.0, 0.0]])
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 1)
+    u_nom_y = float(harness.last_status()['u_nom_y'])
+    if speed == 0.0:
+        assert abs(u_nom_y) > 0.1                 # around the static obstacle
+    else:
+        assert abs(u_nom_y) < 1e-6                # straight on: the mover is the filter's
+
+
+def test_a_step_whose_map_never_comes_is_stopped_with_the_reason(harness_factory, spin):
+    harness = harness_factory(**dict(PLANNER, map_timeout=0.2))
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 1)
+    status = harness.last_status()
+    assert harness.commands[-1].twist.linear.x == 0.0
+    assert status['status'] == 'stopped'
+    assert f'no {MAP_TOPIC} and tracked_obstacles with the stamp' in status['reason']
+
+
+def test_latest_sync_plans_on_the_newest_map_and_stops_without_one(harness_factory, spin):
+    harness = harness_factory(**dict(PLANNER, sync_mode='latest'))
+    harness.publish_pair(100.0, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 1)
+    assert harness.last_status()['reason'] == f'no {MAP_TOPIC} received'
+    harness.publish_map(99.9, [WALL])
+    spin(harness.executor, lambda: 'map' in harness.node.received, timeout=5.0)
+    harness.publish_pair(100.1, [0.05, 0.05, 0.0])
+    harness.wait_commands(spin, 2)
+    assert harness.last_status()['planner'].startswith('planned')

@@ -48,7 +48,7 @@ def runs(tmp_path_factory):
     """One lockstep run per method on the short world (seed 0)."""
     out = tmp_path_factory.mktemp('runs')
     results = {}
-    for method in ('dlgp_cbf', 'gp_cbf', 'mpc_dcbf'):
+    for method in ('dlgp_cbf', 'gp_cbf', 'mpc_dcbf', 'dlgp_cbf_plus'):
         result = launch('--world', str(SHORT_WORLD), '--method', method, '--seed', '0',
                         '--out', str(out / method), '--quiet')
         assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
@@ -56,7 +56,7 @@ def runs(tmp_path_factory):
     return results
 
 
-@pytest.mark.parametrize('method', ['dlgp_cbf', 'gp_cbf', 'mpc_dcbf'])
+@pytest.mark.parametrize('method', ['dlgp_cbf', 'gp_cbf', 'mpc_dcbf', 'dlgp_cbf_plus'])
 def test_each_method_reaches_the_goal_without_collision(runs, method):
     metrics = json.loads((runs[method] / 'metrics.json').read_text())
     assert metrics['method'] == method
@@ -138,3 +138,20 @@ def test_interrupt_shuts_the_stack_down_cleanly(tmp_path):
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130
     assert 'interrupted' in stderr
+
+
+def test_paper_profile_loads_the_published_perception_last_among_the_packaged_files():
+    import yaml
+    from dlgp_cbf_ros import launch_all
+    default = launch_all.parameter_files('dlgp_cbf', 'default')
+    paper = launch_all.parameter_files('dlgp_cbf', 'paper')
+    assert paper[:-1] == default
+    assert paper[-1].name == 'profile_paper.yaml'
+    perception = yaml.safe_load(paper[-1].read_text())['perception_node']['ros__parameters']
+    assert perception['memory'] is False and perception['cell_points'] == 'centre'
+
+
+def test_unknown_profile_is_a_usage_error():
+    result = launch('--profile', 'fast', '--world', str(SHORT_WORLD))
+    assert result.returncode == 2
+    assert 'invalid choice' in result.stderr

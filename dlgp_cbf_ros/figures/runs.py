@@ -19,7 +19,8 @@ import numpy as np  # noqa: E402
 from dlgp_cbf_ros.sim.robot import MODELS  # noqa: E402
 
 METHOD_STYLE = {'dlgp_cbf': ('DLGP-CBF', 'tab:red'), 'gp_cbf': ('GP-CBF', 'tab:blue'),
-                'mpc_dcbf': ('MPC-DCBF', 'tab:green')}
+                'mpc_dcbf': ('MPC-DCBF', 'tab:green'),
+                'dlgp_cbf_plus': ('DLGP-CBF+', 'magenta')}
 DYNAMIC_COLOURS = ('tab:orange', 'tab:purple', 'tab:cyan', 'tab:olive', 'tab:pink', 'tab:brown')
 MAX_SNAPSHOTS = 4
 FRAME_MARGIN = 1.5  # [m] around the robots' paths, start, goal and static obstacles
@@ -123,7 +124,7 @@ def draw_distance_and_dhdt(runs, path, snapshots):
         label, colour = METHOD_STYLE[method]
         times = _series(rows, 'time')
         top.plot(times, _series(rows, 'min_clearance'), color=colour, label=label)
-        if method == 'dlgp_cbf':
+        if method in ('dlgp_cbf', 'dlgp_cbf_plus'):
             bottom.plot(times, _series(rows, 'dh_dt'), color=colour, label=label)
     for axes in (top, bottom):
         for t in snapshots:

@@ -5,6 +5,14 @@ Goal mode drives to ``goal`` (parameter) or the last ``goal_pose``; filter mode 
 constraint (MPC-DCBF: tracked obstacles) by identical stamps and publishes one command per pair;
 latest sync computes at every constraint (MPC-DCBF: every odometry) with the newest inputs. A
 watchdog commands zero velocity when an input is older than its timeout.
+
+The nominal command is the paper's go-to-goal (``nominal: goal``) or a path planned on the map
+``map_topic`` and followed (``nominal: planner``, :mod:`dlgp_cbf_ros.control.planner`); for
+MPC-DCBF the planned path replaces the straight reference. The planner replans every
+``planner_period`` of message time; in exact sync the step that replans waits for the map of its
+own stamp, so lockstep runs stay deterministic. CBF methods report a stall (the nominal asks for
+motion, the filter lets none through, :mod:`dlgp_cbf_ros.control.stall`) without changing the
+command.
 """
 
 import math
@@ -14,7 +22,8 @@ from collections import OrderedDict
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
@@ -23,11 +32,15 @@ from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_uni
                                                 leading_point)
 from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS
 from dlgp_cbf_ros.control.nominal import GoToGoal
-from dlgp_cbf_ros.nodes.common import (ParamSpec, RELIABLE_QOS, sensor_qos, STAGE_QOS,
+from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, geometry_of,
+                                          GridPlanner, NOMINALS, PlannerSettings)
+from dlgp_cbf_ros.control.stall import StallDetector
+from dlgp_cbf_ros.nodes.common import (MAP_QOS, ParamSpec, RELIABLE_QOS, sensor_qos, STAGE_QOS,
                                        declare_parameters, make_status, make_twist, read_cloud,
-                                       read_twist, run_node, stamp_key, twist_type, yaw_of)
+                                       read_twist, run_node, stamp_key, stamp_to_sec,
+                                       twist_type, yaw_of)
 
-CBF_METHODS = ('dlgp_cbf', 'gp_cbf')
+CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
 STOPPED = 'stopped'
 CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
@@ -35,8 +48,8 @@ CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 PAIR_BUFFER = 50
 
 PARAMETERS = (
-    ParamSpec('method', 'dlgp_cbf', 'controller: CBF-QP with the DLGP-CBF or GP-CBF barrier, '
-              'or the MPC-DCBF baseline', choices=METHODS),
+    ParamSpec('method', 'dlgp_cbf', 'controller: CBF-QP with the DLGP-CBF, GP-CBF or DLGP-CBF+ '
+              'barrier, or the MPC-DCBF baseline', choices=METHODS),
     ParamSpec('mode', 'goal', 'goal: drive to the goal; filter: make cmd_vel_in safe',
               choices=('goal', 'filter')),
     ParamSpec('sync_mode', 'exact', 'exact: one command per stamp-matched input pair; latest: '
@@ -67,7 +80,8 @@ PARAMETERS = (
               'stops the robot', 0.01, 10.0, unit='s'),
     ParamSpec('cmd_in_timeout', 0.5, 'filter mode: cmd_vel_in older than this stops the robot',
               0.01, 10.0, unit='s'),
-    ParamSpec('mpc_horizon', 25, 'MPC-DCBF horizon N', 1, 100),
+    ParamSpec('mpc_horizon', 24, 'MPC-DCBF horizon N in steps (the published N = 25 is 24 '
+              'steps)', 1, 100),
     ParamSpec('mpc_time_step', 0.1, 'MPC-DCBF Euler step T', 0.01, 1.0, unit='s'),
     ParamSpec('mpc_gamma', 0.3, 'MPC-DCBF decay rate gamma', 0.01, 1.0),
     ParamSpec('mpc_safe_distance', 0.15, 'MPC-DCBF margin subtracted from the ellipse barrier',
@@ -76,6 +90,35 @@ PARAMETERS = (
     ParamSpec('mpc_reference_spacing', 0.1, 'MPC-DCBF reference point spacing', 0.01, 1.0,
               unit='m'),
     ParamSpec('mpc_max_iter', 2000, 'IPOPT iteration limit', 1, 100000),
+    ParamSpec('nominal', 'goal', "goal: the paper's go-to-goal; planner: follow a path planned "
+              'on map_topic (MPC-DCBF: the path is its reference)', choices=NOMINALS),
+    ParamSpec('map_topic', 'obstacle_memory', 'planner: OccupancyGrid in odom to plan on'),
+    ParamSpec('map_timeout', 1.0, 'planner: a map older than this (latest sync) or not arrived '
+              'this long (wall clock) after the step that waits for it (exact sync) stops the '
+              'robot', 0.01, 10.0, unit='s'),
+    ParamSpec('occupied_threshold', 50, 'planner: map cells with a value >= this are '
+              'occupied; lower values and unknown (-1) are free', 1, 100),
+    ParamSpec('footprint_radius', 0.124, 'planner: radius of the circle enclosing the robot',
+              0.01, 2.0, unit='m'),
+    ParamSpec('planner_margin', 0.1, 'planner: clearance added to the footprint when '
+              'inflating the map', 0.0, 2.0, unit='m'),
+    ParamSpec('planner_clearance_distance', 0.3, 'planner: band beyond the inflation where '
+              'cells cost up to twice as much (paths keep off obstacles)', 0.0, 5.0, unit='m'),
+    ParamSpec('planner_period', 0.2, 'planner: replanning period (message time)', 0.01, 0.5,
+              unit='s'),
+    ParamSpec('planner_lookahead', 0.5, 'planner: carrot distance along the path ahead of the '
+              'leading point', 0.05, 5.0, unit='m'),
+    ParamSpec('planner_hysteresis', 0.25, 'planner: keep the previous route while it is at '
+              'most this fraction longer than the best new one', 0.0, 10.0),
+    ParamSpec('planner_mover_speed', 0.1, 'planner: tracked_obstacles moving at least this fast '
+              'are left out of the map planned on (the safety filter handles them; 0: plan '
+              'around them too)', 0.0, 10.0, unit='m/s'),
+    ParamSpec('stall_window', 3.0, 'CBF methods: stall test window (message time)', 0.1, 60.0,
+              unit='s'),
+    ParamSpec('stall_progress_ratio', 0.1, 'stall when the leading point travelled less than '
+              'this fraction of what the nominal asked for over the window', 0.0, 1.0),
+    ParamSpec('stall_min_nominal_speed', 0.02, 'the nominal asks for motion when its mean '
+              'speed over the window is at least this', 0.001, 5.0, unit='m/s'),
 )
 
 DESCRIPTION = __doc__.strip().splitlines()[0]
@@ -122,6 +165,30 @@ def tracks_from_cloud(msg):
     return tracks
 
 
+def map_from_message(msg):
+    """Return ``(values, geometry)`` of an OccupancyGrid in odom, axis-aligned.
+
+    ``values`` is the (height, width) int8 array of ``msg.data`` (row = y index).
+
+    Raises
+    ------
+    ValueError
+        If the frame is not odom, the grid is rotated or the data length or geometry is wrong.
+    """
+    if msg.header.frame_id not in ('', 'odom'):
+        raise ValueError(f'map in frame {msg.header.frame_id!r}, need odom')
+    info = msg.info
+    if abs(yaw_of(info.origin.orientation)) > 1e-6:
+        raise ValueError('map is rotated against odom (need an axis-aligned grid)')
+    geometry = geometry_of(info.resolution, info.origin.position.x, info.origin.position.y,
+                           info.width, info.height)
+    values = np.asarray(msg.data, dtype=np.int8)
+    if values.size != geometry.width * geometry.height:
+        raise ValueError(f'map data has {values.size} cells, info says '
+                         f'{geometry.width} x {geometry.height}')
+    return values.reshape(geometry.height, geometry.width), geometry
+
+
 class ControllerNode(Node):
     """Publish safe ``cmd_vel`` from odometry and the barrier constraint or tracked ellipses."""
 
@@ -130,8 +197,11 @@ class ControllerNode(Node):
         self.params = p = declare_parameters(self, PARAMETERS)
         self.is_mpc = p.method == 'mpc_dcbf'
         if self.is_mpc and p.mode == 'filter':
-            raise ValueError('filter mode needs a CBF method (dlgp_cbf or gp_cbf): MPC-DCBF '
+            raise ValueError(f'filter mode needs a CBF method {CBF_METHODS}: MPC-DCBF '
                              'plans its own inputs and has no nominal command to filter')
+        if p.mode == 'filter' and p.nominal == 'planner':
+            raise ValueError('nominal planner needs goal mode: in filter mode the nominal '
+                             'command is cmd_vel_in')
         self.limits = RobotLimits(p.max_linear_speed, p.min_linear_speed, p.max_angular_speed)
         if self.is_mpc:
             self.mpc = MPCDCBF(MPCSettings(
@@ -148,6 +218,25 @@ class ControllerNode(Node):
             raise ValueError(f'goal must be [x, y], got {p.goal}')
         self.goal = goal if np.all(np.isfinite(goal)) else None
         self.path_start = None
+        self.planner = None
+        if p.nominal == 'planner':
+            self.planner = GridPlanner(PlannerSettings(
+                footprint_radius=p.footprint_radius, margin=p.planner_margin,
+                clearance_distance=p.planner_clearance_distance,
+                occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis))
+        self.plan = None                # last Plan of the planner
+        self.plan_time = None           # its message time [s]
+        self.plan_ms = math.nan         # its compute time [ms]
+        # Planning inputs, 'map' -> (values, geometry) and (CBF methods; MPC-DCBF pairs its
+        # tracks anyway) 'tracks' -> (M, 9) ellipses, or error text. Exact sync: per stamp key.
+        self.planning_inputs = {'map': OrderedDict(), 'tracks': OrderedDict()}
+        self.latest_inputs = {'map': None, 'tracks': None}   # latest sync: the newest
+        self.waiting = OrderedDict()    # exact sync: key -> (stamp, pose, obstacles, wall time)
+        self.tracks_for_planner = (self.planner is not None and not self.is_mpc
+                                   and p.planner_mover_speed > 0.0)
+        self.stall = None if self.is_mpc else StallDetector(
+            p.stall_window, p.stall_progress_ratio, p.stall_min_nominal_speed)
+        self.stalled = False
 
         self.odometry = OrderedDict()   # stamp key -> (stamp, pose or error text)
         self.obstacles = OrderedDict()  # stamp key -> constraint / tracks or error text
@@ -156,7 +245,8 @@ class ControllerNode(Node):
         self.armed = False              # a command was published: the watchdog may stop it
         self.last_stop_reason = ''
         self.counters = dict.fromkeys(('commands', 'relaxed', 'fallback', 'stopped',
-                                       'rejected', 'unmatched'), 0)
+                                       'rejected', 'unmatched', 'replans', 'no_path',
+                                       'stalls'), 0)
         self.last_level = DiagnosticStatus.OK
         self.last_message = 'waiting for inputs'
 
@@ -173,6 +263,16 @@ class ControllerNode(Node):
                                      self.on_cmd_in, RELIABLE_QOS)
         else:
             self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, RELIABLE_QOS)
+        if self.planner is not None:
+            # Maps are reliable + transient local (REP-2003): a late reader gets the last one.
+            self.create_subscription(OccupancyGrid, p.map_topic, self.on_map, MAP_QOS)
+            if self.tracks_for_planner:
+                self.create_subscription(PointCloud2, 'tracked_obstacles',
+                                         self.on_planner_tracks, STAGE_QOS)
+            if p.sync_mode == 'exact':
+                # Steady clock: a step waiting for its map holds sim time still.
+                self.create_timer(p.map_timeout / 2.0, self.expire_waiting,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(p.control_period, self.on_watchdog)
         self.create_timer(1.0, self.publish_diagnostics)
 
@@ -235,8 +335,63 @@ class ControllerNode(Node):
             return
         self.goal = goal
         self.path_start = None
+        self.plan = self.plan_time = None
+        if self.planner is not None:
+            self.planner.reset()
+        if self.stall is not None:
+            self.stall.reset()
         if self.is_mpc:
             self.mpc.reset()
+
+    def on_map(self, msg):
+        """Store the map to plan on."""
+        try:
+            entry = map_from_message(msg)
+        except ValueError as error:
+            entry = f'rejected {self.params.map_topic}: {error}'
+            self.counters['rejected'] += 1
+        self.store_planning_input('map', msg.header.stamp, entry)
+
+    def on_planner_tracks(self, msg):
+        """Store the tracked ellipses whose movers the planner leaves out (CBF methods)."""
+        try:
+            entry = tracks_from_cloud(msg)
+        except ValueError as error:
+            entry = f'rejected tracked_obstacles: {error}'
+            self.counters['rejected'] += 1
+        self.store_planning_input('tracks', msg.header.stamp, entry)
+
+    def store_planning_input(self, name, stamp, entry):
+        """Keep a planning input (exact sync: for its stamp); release a step waiting for it."""
+        self.received[name] = self.now()
+        if self.params.sync_mode == 'latest':
+            self.latest_inputs[name] = entry
+            return
+        key = stamp_key(stamp)
+        buffer = self.planning_inputs[name]
+        buffer[key] = entry
+        while len(buffer) > PAIR_BUFFER:
+            buffer.popitem(last=False)
+        # Inputs arrive in stamp order: an older step still without this one never gets it.
+        for old in [k for k in self.waiting if k < key and k not in buffer]:
+            stamp = self.waiting.pop(old)[0]
+            self.stop(stamp, f'no {self._topic(name)} with the stamp of this step '
+                      '(exact sync)')
+        if key in self.waiting:
+            stamp, pose, obstacles, _ = self.waiting.pop(key)
+            self.compute(stamp, pose, obstacles)
+
+    def expire_waiting(self):
+        """Stop a step whose map has not arrived within ``map_timeout`` of wall time."""
+        timeout = self.params.map_timeout
+        for key in [k for k, entry in self.waiting.items()
+                    if time.monotonic() - entry[3] > timeout]:
+            stamp = self.waiting.pop(key)[0]
+            missing = [self._topic(name) for name in self.planning_inputs
+                       if (name == 'map' or self.tracks_for_planner)
+                       and key not in self.planning_inputs[name]]
+            self.stop(stamp, f'no {" and ".join(missing)} with the stamp of this step within '
+                      f'{timeout} s (exact sync)')
 
     def _store(self, buffer, key, entry):
         buffer[key] = entry
@@ -266,6 +421,11 @@ class ControllerNode(Node):
                     ('obstacles', p.constraint_timeout)]
         if p.mode == 'filter':
             required.append(('cmd_vel_in', p.cmd_in_timeout))
+        if self.planner is not None and p.sync_mode == 'latest':
+            # Exact sync pairs them by stamp instead (compute waits for them).
+            required.append(('map', p.map_timeout))
+            if self.tracks_for_planner:
+                required.append(('tracks', p.map_timeout))
         for name, timeout in required:
             received = self.received.get(name)
             if received is None:
@@ -277,6 +437,10 @@ class ControllerNode(Node):
     def _topic(self, name):
         if name == 'obstacles':
             return 'tracked_obstacles' if self.is_mpc else 'barrier/constraint'
+        if name == 'map':
+            return self.params.map_topic
+        if name == 'tracks':
+            return 'tracked_obstacles'
         return name
 
     def compute(self, stamp, pose, obstacles):
@@ -293,10 +457,77 @@ class ControllerNode(Node):
             self.stop(stamp, 'no goal (set the goal parameter or publish goal_pose)',
                       level=DiagnosticStatus.WARN)
             return
+        if self.planner is not None:
+            if self.replan_due(stamp):
+                grid = self.planning_input('map', stamp)
+                tracks = self.movers_input(stamp, obstacles)
+                if grid is None or tracks is None:
+                    # Exact sync: the inputs of this stamp are on their way (resumed on arrival).
+                    self.waiting[stamp_key(stamp)] = (stamp, pose, obstacles, time.monotonic())
+                    return
+                for entry in (grid, tracks):
+                    if isinstance(entry, str):
+                        self.stop(stamp, entry)
+                        return
+                self.replan(stamp, pose, grid, tracks)
+            if not self.plan.found:
+                self.stop(stamp, f'no path: {self.plan.reason}', level=DiagnosticStatus.WARN)
+                return
         if self.is_mpc:
             self.compute_mpc(stamp, pose, obstacles, start)
         else:
             self.compute_cbf(stamp, pose, obstacles, start)
+
+    def replan_due(self, stamp):
+        """Tell whether to replan: no plan yet, or ``planner_period`` of message time passed."""
+        if self.plan is None:
+            return True
+        elapsed = stamp_to_sec(stamp) - self.plan_time
+        # A clock that jumped back (a restarted simulation) also replans.
+        return elapsed < 0.0 or elapsed >= self.params.planner_period - 1e-9
+
+    def planning_input(self, name, stamp):
+        """Return planning input ``name`` for ``stamp`` (exact sync: None until it came)."""
+        if self.params.sync_mode == 'latest':
+            return self.latest_inputs[name]
+        key = stamp_key(stamp)
+        buffer = self.planning_inputs[name]
+        for old in [k for k in buffer if k < key]:
+            del buffer[old]
+        return buffer.get(key)
+
+    def movers_input(self, stamp, obstacles):
+        """Return the tracks whose movers the planner leaves out at ``stamp`` (None: not yet).
+
+        MPC-DCBF plans with the tracks of its own pair; CBF methods with those of the stamp.
+        """
+        if self.is_mpc:
+            return obstacles
+        if self.tracks_for_planner:
+            return self.planning_input('tracks', stamp)
+        return np.empty((0, len(TRACK_FIELDS)))
+
+    def replan(self, stamp, pose, grid, tracks):
+        """Plan to the goal on ``grid = (values, geometry)`` without the movers of ``tracks``.
+
+        A change between path and no path is published on diagnostics at once.
+        """
+        values, geometry = grid
+        before = self.plan
+        timer = time.perf_counter()
+        if self.params.planner_mover_speed > 0.0:
+            values = clear_moving_obstacles(values, geometry, tracks,
+                                            self.params.planner_mover_speed)
+        self.plan = self.planner.plan(values, geometry, pose[:2], self.goal)
+        self.plan_ms = (time.perf_counter() - timer) * 1e3
+        self.plan_time = stamp_to_sec(stamp)
+        self.counters['replans'] += 1
+        if not self.plan.found:
+            self.counters['no_path'] += 1
+        if before is None or before.found != self.plan.found:
+            if not self.plan.found:
+                self.get_logger().warn(f'no path: {self.plan.reason}')
+            self.publish_diagnostics()
 
     def compute_cbf(self, stamp, pose, constraint, start):
         """CBF-QP on the leading point for the nominal (goal) or filtered (teleop) input."""
@@ -315,13 +546,26 @@ class ControllerNode(Node):
         if p.mode == 'filter':
             u_nom = from_unicycle(*self.filter_input, pose[2], p.leading_point_distance)
         else:
-            nominal = self.nominal.command(point, self.goal)
+            if self.planner is not None:
+                nominal = follow_path(self.plan.path, point, self.goal, p.planner_lookahead,
+                                      self.nominal)
+            else:
+                nominal = self.nominal.command(point, self.goal)
             u_nom = nominal.u
             reason_prefix = 'goal reached; ' if nominal.reached else ''
         u_safe, status = self.qp.certify(pose, u_nom, barrier)
         self.counters['relaxed'] += status.status == RELAXED
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
+        stall = self.stall.update(stamp_to_sec(stamp), point, float(np.hypot(*u_nom)))
+        self.counters['stalls'] += stall.stalled and not self.stalled
+        self.stalled = stall.stalled
+        if stall.stalled:
+            # Reported only: the command stays the filter's answer to the nominal.
+            reason_prefix = (f'stalled: the leading point travelled {stall.travelled:.3f} m '
+                             f'in {stall.span:.1f} s while the nominal asked for '
+                             f'{stall.asked:.3f} m; ') + reason_prefix
+            level = max(level, DiagnosticStatus.WARN)
         self.publish(stamp, status.v, status.w, level, {
             'h': status.h, 'dh_dt': status.dh_dt, 'slack': status.slack,
             'u_nom_x': float(u_nom[0]), 'u_nom_y': float(u_nom[1]),
@@ -329,10 +573,11 @@ class ControllerNode(Node):
             'status': status.status, 'reason': reason_prefix + status.reason}, start)
 
     def compute_mpc(self, stamp, pose, tracks, start):
-        """MPC-DCBF toward the goal along the straight path from where the goal was taken."""
+        """MPC-DCBF along the planned path, or the straight one from where the goal was taken."""
         if self.path_start is None:
             self.path_start = pose[:2].copy()
-        (v, w), status = self.mpc.solve(pose, self.goal, tracks, self.path_start)
+        path = self.plan.path if self.planner is not None else None
+        (v, w), status = self.mpc.solve(pose, self.goal, tracks, self.path_start, path=path)
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
         self.publish(stamp, v, w, level, {
@@ -358,10 +603,11 @@ class ControllerNode(Node):
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
         self.armed = True
         self.counters['commands'] += 1
-        values = dict(values, v=float(v), w=float(w),
+        values = dict(values, v=float(v), w=float(w), nominal=self.nominal_source(),
+                      planner=self.planner_status(), stalled=self.stalled,
                       compute_ms=(time.perf_counter() - start) * 1e3)
         order = ('h', 'dh_dt', 'slack', 'u_nom_x', 'u_nom_y', 'u_x', 'u_y', 'v', 'w',
-                 'deviation', 'status', 'reason', 'compute_ms')
+                 'deviation', 'status', 'reason', 'nominal', 'planner', 'stalled', 'compute_ms')
         self.last_level, self.last_message = level, values['status']
         self.status_publisher.publish(make_status(
             'controller', level, values['status'], {key: values[key] for key in order}))
@@ -372,12 +618,31 @@ class ControllerNode(Node):
         if reason and self.armed:
             self.stop(self.get_clock().now().to_msg(), reason)
 
+    def nominal_source(self):
+        """Where u_nom comes from: ``cmd_vel_in`` (filter mode), ``goal`` or ``planner``."""
+        return 'cmd_vel_in' if self.params.mode == 'filter' else self.params.nominal
+
+    def planner_status(self):
+        """``planned: <what the path ends at>``, ``no_path: <why>``, or '' (no planner/plan)."""
+        if self.planner is None or self.plan is None:
+            return ''
+        return f'{self.plan.status}: {self.plan.reason}'
+
     def publish_diagnostics(self):
-        """ROS diagnostics: health, last stop reason and counters."""
-        status = make_status(f'{self.get_name()}: {self.params.method}', self.last_level,
-                             self.last_message,
+        """ROS diagnostics: health, last stop reason, counters, planner and stall state."""
+        message, level = self.last_message, self.last_level
+        if self.plan is not None and not self.plan.found:
+            message = f'{message}; no path: {self.plan.reason}'
+            level = max(level, DiagnosticStatus.WARN)
+        if self.stalled:
+            message = f'{message}; stalled'
+            level = max(level, DiagnosticStatus.WARN)
+        status = make_status(f'{self.get_name()}: {self.params.method}', level, message,
                              dict(self.counters, last_stop_reason=self.last_stop_reason,
-                                  mode=self.params.mode, sync_mode=self.params.sync_mode))
+                                  mode=self.params.mode, sync_mode=self.params.sync_mode,
+                                  nominal=self.nominal_source(),
+                                  planner=self.planner_status(), plan_ms=self.plan_ms,
+                                  stalled=self.stalled))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

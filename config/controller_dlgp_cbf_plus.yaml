@@ -1,0 +1,39 @@
+# The same CBF-QP with the DLGP-CBF+ barrier (README, Barrier: DLGP-CBF+).
+# Speed limits and nominal_speed are overwritten by the launcher from the world's robot preset;
+# leading_point_distance and sync_mode come from common.yaml.
+controller_node:
+  ros__parameters:
+    method: dlgp_cbf_plus
+    mode: goal
+    # h is a distance [m]: the leading point may close in on the margin at alpha_gain * h [m/s].
+    # alpha_gain <= max_linear_accel / max_linear_speed (1.25 1/s for the paper preset) keeps
+    # the braking this asks for within the robot's deceleration.
+    alpha_gain: 1.0
+    slack_weight: 100.0
+    max_linear_speed: 0.22
+    min_linear_speed: -0.1
+    max_angular_speed: 2.84
+    nominal_speed: 0.2
+    goal_tolerance: 0.1
+    slowdown_distance: 0.5
+    control_period: 0.05
+    odom_timeout: 0.5
+    constraint_timeout: 0.5
+    cmd_in_timeout: 0.5
+    # Nominal command: goal = the paper's go-to-goal (Table I); planner = follow a path planned
+    # on map_topic (launch_all --nominal planner; dlgp_cbf_ros/control/planner.py).
+    nominal: goal
+    map_topic: obstacle_memory
+    map_timeout: 1.0
+    occupied_threshold: 50
+    footprint_radius: 0.124   # Burger; the launcher sets the world's robot model
+    planner_margin: 0.1
+    planner_clearance_distance: 0.3
+    planner_period: 0.2
+    planner_lookahead: 0.5
+    planner_hysteresis: 0.25
+    planner_mover_speed: 0.1   # tracked movers this fast are left to the safety filter
+    # Stall report (no progress while the nominal asks for motion; the command is unchanged).
+    stall_window: 3.0
+    stall_progress_ratio: 0.1
+    stall_min_nominal_speed: 0.02

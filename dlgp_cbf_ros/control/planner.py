@@ -1,0 +1,533 @@
+"""Grid path planner and path follower: a nominal controller that does not deadlock at walls.
+
+The go-to-goal nominal (:mod:`dlgp_cbf_ros.control.nominal`) pulls the leading point straight at
+the goal; behind a wall across the route the safety filter then holds it on the barrier's
+boundary, a stable equilibrium (Reis, Aguiar and Tabuada, IEEE L-CSS 2021). This nominal plans a
+path around what the map holds and follows it; the safety filter stays in front of it unchanged.
+
+Planning, on an occupancy grid axis-aligned with ``odom`` (``nav_msgs/OccupancyGrid``
+conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
+
+- cells with a value >= ``occupied_threshold`` are occupied; everything else, unknown included,
+  is free;
+- the clearance of a cell is the distance from its centre to the nearest occupied cell centre
+  minus half a cell (an obstacle may lie anywhere in its cell), from ``scipy.ndimage``'s exact
+  Euclidean distance transform;
+- cells with clearance < ``footprint_radius + margin`` are blocked (the map inflated by the
+  footprint and the margin); free cells closer than ``clearance_distance`` beyond that cost up to
+  twice as much per metre (linear ramp), so that paths keep off obstacles where there is room;
+- Dijkstra's algorithm (``scipy.sparse.csgraph.dijkstra``) runs from the robot's cell over the
+  8-connected grid, an edge costing its length times the cost of the cell it enters;
+- a goal inside the grid is the target cell; a path to a goal outside it (the grid is local)
+  leaves through the edge cell minimising path cost + straight-line distance to the goal (the
+  unknown beyond the edge counts as free);
+- hysteresis: cells within one cell of the previous path cost ``1 / (1 + hysteresis)`` of their
+  cost, so the previous route is kept while it stays collision-free (a blocked cell stays
+  blocked) and at most about ``hysteresis`` longer than the best new one: two routes of nearly
+  equal cost (the two sides of a wall) do not alternate from one replan to the next;
+- if the robot stands on a blocked cell (closer than footprint + margin: a mover came close, the
+  safety filter let it in), the blocked cells around it (within footprint + margin of it, joined
+  to it along cell sides, none touching an occupied cell along a side) are passable at
+  ``ESCAPE_COST`` times the cost, so the path first leaves the inflation by the shortest way; on
+  or beside an occupied cell, or with the goal blocked or unreachable, there is no path.
+
+Moving obstacles: the map holds a mover where it is now, so a path around it tends to lead into
+its way; :func:`clear_moving_obstacles` frees the cells of tracked obstacles that move, which the
+safety filter handles (as it does with the go-to-goal), and the planner plans around the rest.
+
+Following: the carrot is the point ``lookahead`` ahead, along the path, of the leading point's
+projection on it; u_nom points from the leading point to the carrot, with the go-to-goal
+controller's speed law (``nominal_speed``, slow-down and stop near the goal), so once the carrot
+is the goal the command equals the go-to-goal command.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import dijkstra
+
+from dlgp_cbf_ros.control.nominal import NominalCommand
+from dlgp_cbf_ros.perception.grid import GridGeometry
+from dlgp_cbf_ros.validation import finite_array
+
+# Nominal controllers of the controller node: the paper's go-to-goal, or this planner.
+NOMINALS = ('goal', 'planner')
+PLANNED = 'planned'
+NO_PATH = 'no_path'
+# Per-metre cost factor of the blocked cells the robot may leave through (module docstring): high
+# enough that the path leaves the inflation by the shortest way, finite so that it can.
+ESCAPE_COST = 10.0
+# Escape cells have more clearance than this many cells: none touches an occupied cell along a
+# side (clearance 0.5 cell), so a diagonal step between two of them cannot cross a line of
+# occupied cells.
+ESCAPE_MIN_CLEARANCE_CELLS = 0.75
+# The path of cell centres turns in 45 degree steps; a moving average over this many cells on
+# each side (endpoints fixed) rounds the steps off. It moves a corner by less than a cell, inside
+# the margin.
+SMOOTHING_HALF_WINDOW = 2
+_NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Inflation, costs and hysteresis of :class:`GridPlanner`.
+
+    Attributes
+    ----------
+    footprint_radius : float
+        Radius of the circle enclosing the robot [m], > 0.
+    margin : float
+        Clearance added to the footprint when inflating [m], >= 0.
+    clearance_distance : float
+        Width of the band beyond the inflation where cells cost more, up to twice at the
+        inflation boundary [m], >= 0 (0: no extra cost).
+    occupied_threshold : int
+        Cells with a value >= this are occupied, in [1, 100].
+    hysteresis : float
+        The previous route is kept while it is at most about this fraction longer than the
+        best new one, >= 0 (0: always take the best).
+    """
+
+    footprint_radius: float = 0.124
+    margin: float = 0.1
+    clearance_distance: float = 0.3
+    occupied_threshold: int = 50
+    hysteresis: float = 0.25
+
+    def __post_init__(self):
+        """Check ranges."""
+        for name in ('footprint_radius', 'margin', 'clearance_distance', 'hysteresis'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name} must be finite and >= 0, got {value}')
+        if self.footprint_radius <= 0.0:
+            raise ValueError(f'footprint_radius must be positive, got {self.footprint_radius}')
+        if not 1 <= self.occupied_threshold <= 100:
+            raise ValueError(f'occupied_threshold must be in [1, 100], got '
+                             f'{self.occupied_threshold}')
+
+    @property
+    def inflation_radius(self):
+        """Footprint plus margin [m]: cells with less clearance are blocked."""
+        return self.footprint_radius + self.margin
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Result of one :meth:`GridPlanner.plan` call.
+
+    Attributes
+    ----------
+    status : str
+        ``planned`` or ``no_path``.
+    reason : str
+        Why there is no path, or what the path ends at.
+    path : numpy.ndarray, shape (K, 2)
+        Waypoints in odom from the robot position [m]; empty (0, 2) without a path.
+    reaches_goal : bool
+        The path ends at the goal (False: it ends where the goal leaves the grid).
+    cost : float
+        Search cost of the path (cost-weighted length, hysteresis discount included) plus the
+        straight-line distance left to the goal [m]; inf without a path.
+    """
+
+    status: str
+    reason: str
+    path: np.ndarray
+    reaches_goal: bool
+    cost: float
+
+    @property
+    def found(self):
+        """True when there is a path to follow."""
+        return self.status == PLANNED
+
+
+def grid_structure(height, width, resolution):
+    """CSR pattern of the 8-connected grid graph, rows = source cell, row-major cell indices.
+
+    Returns
+    -------
+    indptr : numpy.ndarray, shape (height * width + 1,)
+    indices : numpy.ndarray, shape (E,)
+        Target cell of each edge.
+    lengths : numpy.ndarray, shape (E,)
+        Edge lengths [m] (resolution or resolution * sqrt 2).
+    """
+    cells = np.arange(height * width).reshape(height, width)
+    sources, targets, lengths = [], [], []
+    for d_row, d_col in _NEIGHBOURS:
+        rows = slice(max(0, -d_row), height - max(0, d_row))
+        cols = slice(max(0, -d_col), width - max(0, d_col))
+        source = cells[rows, cols].ravel()
+        sources.append(source)
+        targets.append(source + d_row * width + d_col)
+        lengths.append(np.full(source.size, resolution * math.hypot(d_row, d_col)))
+    sources, targets, lengths = (np.concatenate(a) for a in (sources, targets, lengths))
+    order = np.lexsort((targets, sources))
+    indptr = np.zeros(height * width + 1, dtype=np.int64)
+    np.cumsum(np.bincount(sources, minlength=height * width), out=indptr[1:])
+    return indptr, targets[order].astype(np.int32), lengths[order]
+
+
+def polyline_cells(points, geometry):
+    """Row-major indices of the grid cells a polyline passes through (inside the grid).
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (K, 2)
+        Polyline vertices in odom [m].
+    geometry : GridGeometry
+
+    Returns
+    -------
+    numpy.ndarray of int64
+        Unique flat cell indices.
+    """
+    if len(points) == 0:
+        return np.empty(0, dtype=np.int64)
+    segments = np.diff(points, axis=0)
+    # Samples every half cell or closer on each segment, so that no crossed cell is skipped.
+    counts = np.maximum(1, np.ceil(np.hypot(*segments.T) / (0.5 * geometry.resolution)))
+    counts = counts.astype(np.int64)
+    segment = np.repeat(np.arange(len(segments)), counts)
+    steps = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+    fractions = (steps / counts[segment])[:, None]
+    samples = np.vstack([points[:1], points[segment] + fractions * segments[segment]])
+    rows, cols, inside = geometry.cell_of(samples)
+    return np.unique(rows[inside] * geometry.width + cols[inside])
+
+
+def smooth_path(points):
+    """Average each point with ``SMOOTHING_HALF_WINDOW`` neighbours per side, endpoints fixed.
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (K, 2)
+        [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, 2)
+    """
+    half = min(SMOOTHING_HALF_WINDOW, (len(points) - 1) // 2)
+    if half < 1:
+        return points.copy()
+    padded = np.vstack([np.repeat(points[:1], half, axis=0), points,
+                        np.repeat(points[-1:], half, axis=0)])
+    kernel = np.full(2 * half + 1, 1.0 / (2 * half + 1))
+    smoothed = np.column_stack([np.convolve(padded[:, axis], kernel, mode='valid')
+                                for axis in range(2)])
+    smoothed[0], smoothed[-1] = points[0], points[-1]
+    return smoothed
+
+
+class GridPlanner:
+    """Dijkstra planner on an inflated occupancy grid, with route hysteresis (module docstring).
+
+    Parameters
+    ----------
+    settings : PlannerSettings
+    """
+
+    def __init__(self, settings=PlannerSettings()):
+        self.settings = settings
+        self._graphs = {}           # (height, width, resolution) -> csr_array, data overwritten
+        self._lengths = {}
+        self._edges = {}            # (height, width) -> flat indices of the outermost cells
+        self.previous_path = None   # (K, 2) odom points of the last path found
+
+    def reset(self):
+        """Forget the previous route (new goal)."""
+        self.previous_path = None
+
+    def _graph(self, height, width, resolution):
+        key = (height, width, resolution)
+        if key not in self._graphs:
+            indptr, indices, lengths = grid_structure(height, width, resolution)
+            self._graphs[key] = csr_array((lengths.copy(), indices, indptr),
+                                          shape=(height * width, height * width))
+            self._lengths[key] = lengths
+        return self._graphs[key], self._lengths[key]
+
+    def cell_costs(self, values, geometry, start_cell=None):
+        """Per-metre cost of entering each cell (inf: blocked) and the cell clearance.
+
+        Parameters
+        ----------
+        values : numpy.ndarray, shape (height, width)
+            Occupancy values (row = y index).
+        geometry : GridGeometry
+        start_cell : int, optional
+            Flat index of the robot's cell: if it is blocked, opens the blocked cells around it
+            (escape, module docstring).
+
+        Returns
+        -------
+        cost : numpy.ndarray, shape (height * width,)
+            >= 1 on free cells, ``ESCAPE_COST`` times that on escape cells, inf if blocked.
+        clearance : numpy.ndarray, shape (height * width,)
+            [m], inf when nothing is occupied.
+        """
+        settings = self.settings
+        occupied = values >= settings.occupied_threshold
+        if occupied.any():
+            clearance = (ndimage.distance_transform_edt(~occupied).ravel()
+                         * geometry.resolution - 0.5 * geometry.resolution)
+        else:
+            clearance = np.full(values.size, math.inf)
+        inflation = settings.inflation_radius
+        cost = np.ones(values.size)
+        if settings.clearance_distance > 0.0:
+            cost += np.clip(1.0 - (clearance - inflation) / settings.clearance_distance,
+                            0.0, 1.0)
+        blocked = clearance < inflation
+        resolution = geometry.resolution
+        if (start_cell is not None and blocked[start_cell]
+                and clearance[start_cell] > ESCAPE_MIN_CLEARANCE_CELLS * resolution):
+            rows, cols = np.divmod(np.arange(values.size), geometry.width)
+            start_row, start_col = divmod(start_cell, geometry.width)
+            near = (np.hypot(rows - start_row, cols - start_col) * resolution
+                    <= inflation + resolution)
+            zone = blocked & near & (clearance > ESCAPE_MIN_CLEARANCE_CELLS * resolution)
+            # ndimage.label's default structure joins cells along sides only.
+            labels, _ = ndimage.label(zone.reshape(values.shape))
+            escape = labels.ravel() == labels.ravel()[start_cell]
+            cost[escape] *= ESCAPE_COST
+            blocked &= ~escape
+        cost[blocked] = math.inf
+        return cost, clearance
+
+    def plan(self, values, geometry, start, goal):
+        """Plan from ``start`` toward ``goal`` on the grid.
+
+        Parameters
+        ----------
+        values : array_like, shape (height, width)
+            Occupancy values, ``nav_msgs/OccupancyGrid`` data reshaped (row = y index);
+            -1 (unknown) and anything below the threshold count as free.
+        geometry : GridGeometry
+            Placement of the grid in odom.
+        start : array_like, shape (2,)
+            Robot position in odom [m].
+        goal : array_like, shape (2,)
+            Goal in odom [m].
+
+        Returns
+        -------
+        Plan
+
+        Raises
+        ------
+        ValueError
+            If shapes disagree or an input is not finite.
+        """
+        values = np.asarray(values)
+        if values.shape != (geometry.height, geometry.width) or values.size == 0:
+            raise ValueError(f'grid values have shape {values.shape}, geometry says '
+                             f'{(geometry.height, geometry.width)}')
+        start = finite_array(start, (2,), 'start')
+        goal = finite_array(goal, (2,), 'goal')
+        width = geometry.width
+        start_row, start_col, start_inside = geometry.cell_of(start[None, :])
+        if not start_inside[0]:
+            return self._no_path('the robot is outside the map')
+        start_cell = int(start_row[0] * width + start_col[0])
+        cost, clearance = self.cell_costs(values, geometry, start_cell)
+        if not math.isfinite(cost[start_cell]):
+            return self._no_path("the robot's cell is occupied or touches an occupied cell")
+        if self.previous_path is not None and self.settings.hysteresis > 0.0:
+            route = np.zeros(values.size, dtype=bool)
+            route[polyline_cells(self.previous_path, geometry)] = True
+            route = ndimage.binary_dilation(route.reshape(values.shape),
+                                            structure=np.ones((3, 3), dtype=bool)).ravel()
+            cost[route] /= 1.0 + self.settings.hysteresis
+        graph, lengths = self._graph(geometry.height, width, geometry.resolution)
+        # An edge costs its length times the cost of the cell it enters; an infinite weight is
+        # never relaxed by Dijkstra, so blocked cells are unreachable.
+        np.multiply(lengths, cost[graph.indices], out=graph.data)
+        distances, predecessors = dijkstra(graph, indices=start_cell, return_predecessors=True)
+        goal_row, goal_col, goal_inside = geometry.cell_of(goal[None, :])
+        if goal_inside[0]:
+            target = int(goal_row[0] * width + goal_col[0])
+            if not math.isfinite(cost[target]):
+                return self._no_path('the goal is inside the inflated obstacles')
+            if not math.isfinite(distances[target]):
+                return self._no_path('the goal is not reachable on the map')
+            total = float(distances[target])
+        else:
+            # A path to a goal off the map leaves it through an edge cell; beyond, the map is
+            # unknown (free): the straight line is the estimate of the rest.
+            edge = self._edge_cells(geometry.height, width)
+            totals = distances[edge] + np.hypot(*(goal - geometry.centres(edge)).T)
+            best = int(np.argmin(totals))
+            if not math.isfinite(totals[best]):
+                return self._no_path('no edge cell of the map is reachable (the goal is off '
+                                     'the map)')
+            target, total = int(edge[best]), float(totals[best])
+        cells = [target]
+        while cells[-1] != start_cell:
+            cells.append(int(predecessors[cells[-1]]))
+        points = geometry.centres(np.array(cells[::-1]))
+        points[0] = start
+        if goal_inside[0]:
+            points[-1] = goal
+        path = smooth_path(points)
+        self.previous_path = path
+        reason = 'path to the goal' if goal_inside[0] else 'path toward the goal off the map'
+        return Plan(PLANNED, reason, path, bool(goal_inside[0]), total)
+
+    def _edge_cells(self, height, width):
+        key = (height, width)
+        if key not in self._edges:
+            cells = np.arange(height * width).reshape(height, width)
+            ring = np.ones((height, width), dtype=bool)
+            ring[1:-1, 1:-1] = False
+            self._edges[key] = cells[ring]
+        return self._edges[key]
+
+    def _no_path(self, reason):
+        self.previous_path = None
+        return Plan(NO_PATH, reason, np.empty((0, 2)), False, math.inf)
+
+
+def project_on_path(path, point):
+    """Arc length [m] of the point of ``path`` nearest to ``point``.
+
+    Parameters
+    ----------
+    path : numpy.ndarray, shape (K, 2), K >= 1
+        [m].
+    point : numpy.ndarray, shape (2,)
+        [m].
+    """
+    if len(path) == 1:
+        return 0.0
+    starts, segments = path[:-1], np.diff(path, axis=0)
+    lengths = np.hypot(*segments.T)
+    squared = np.maximum(lengths ** 2, 1e-18)
+    fractions = np.clip(((point - starts) * segments).sum(axis=1) / squared, 0.0, 1.0)
+    nearest = starts + fractions[:, None] * segments
+    index = int(np.argmin(np.hypot(*(point - nearest).T)))
+    return float(np.sum(lengths[:index]) + fractions[index] * lengths[index])
+
+
+def point_at(path, arc_length):
+    """Point of ``path`` (K, 2) at ``arc_length`` [m] from its start, clipped to its ends."""
+    if len(path) == 1:
+        return path[0].copy()
+    lengths = np.hypot(*np.diff(path, axis=0).T)
+    ends = np.cumsum(lengths)
+    if arc_length >= ends[-1]:
+        return path[-1].copy()
+    index = int(np.searchsorted(ends, max(arc_length, 0.0), side='right'))
+    before = ends[index] - lengths[index]
+    fraction = (arc_length - before) / lengths[index] if lengths[index] > 0.0 else 0.0
+    return path[index] + fraction * (path[index + 1] - path[index])
+
+
+def follow_path(path, point, goal, lookahead, go_to_goal):
+    """Nominal velocity of the leading point along ``path`` (carrot ``lookahead`` ahead).
+
+    Parameters
+    ----------
+    path : numpy.ndarray, shape (K, 2), K >= 1
+        Planned path in odom [m].
+    point : array_like, shape (2,)
+        Leading point [m].
+    goal : array_like, shape (2,)
+        Goal [m]; the speed follows the go-to-goal law on the distance to it.
+    lookahead : float
+        Carrot distance along the path [m], > 0.
+    go_to_goal : dlgp_cbf_ros.control.nominal.GoToGoal
+        Supplies the speed law (nominal speed, slow-down, tolerance).
+
+    Returns
+    -------
+    NominalCommand
+        ``u`` toward the carrot [m/s]; ``distance_to_goal`` and ``reached`` as go-to-goal's.
+
+    Raises
+    ------
+    ValueError
+        On an empty or non-finite path, or a non-positive lookahead.
+    """
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) == 0 or not np.all(np.isfinite(path)):
+        raise ValueError(f'path must be a finite (K >= 1, 2) array, got shape {path.shape}')
+    if not (math.isfinite(lookahead) and lookahead > 0.0):
+        raise ValueError(f'lookahead must be positive and finite, got {lookahead}')
+    direct = go_to_goal.command(point, goal)
+    if direct.reached:
+        return direct
+    point = np.asarray(point, dtype=float)
+    carrot = point_at(path, project_on_path(path, point) + lookahead)
+    offset = carrot - point
+    distance = float(np.hypot(*offset))
+    if distance <= 1e-9:
+        return NominalCommand(np.zeros(2), direct.distance_to_goal, False)
+    speed = float(np.hypot(*direct.u))
+    return NominalCommand(speed * offset / distance, direct.distance_to_goal, False)
+
+
+def clear_moving_obstacles(values, geometry, tracks, min_speed):
+    """Copy of ``values`` with the cells of tracked obstacles moving at >= ``min_speed`` freed.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (height, width)
+        Occupancy values (row = y index).
+    geometry : GridGeometry
+    tracks : array_like, shape (M, >= 7)
+        Tracked ellipses, columns ``x, y, a, b, theta, vx, vy`` first (those of
+        ``tracked_obstacles``) [m, m, m, m, rad, m/s, m/s].
+    min_speed : float
+        Tracks at least this fast are cleared [m/s], > 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (height, width)
+        The values with every cell whose centre lies inside a moving ellipse grown by one cell
+        set to 0.
+    """
+    if not (math.isfinite(min_speed) and min_speed > 0.0):
+        raise ValueError(f'min_speed must be positive, got {min_speed}')
+    cleared = np.array(values, copy=True)
+    tracks = np.asarray(tracks, dtype=float)
+    if tracks.size == 0:
+        return cleared
+    if tracks.ndim != 2 or tracks.shape[1] < 7 or not np.all(np.isfinite(tracks[:, :7])):
+        raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
+    moving = tracks[np.hypot(tracks[:, 5], tracks[:, 6]) >= min_speed]
+    for x, y, a, b, theta in moving[:, :5]:
+        a, b = a + geometry.resolution, b + geometry.resolution
+        reach = max(a, b)
+        low = np.floor((np.array([x, y]) - reach - [geometry.origin_x, geometry.origin_y])
+                       / geometry.resolution).astype(int)
+        high = low + int(math.ceil(2.0 * reach / geometry.resolution)) + 1
+        cols = np.arange(max(low[0], 0), min(high[0], geometry.width))
+        rows = np.arange(max(low[1], 0), min(high[1], geometry.height))
+        if len(cols) == 0 or len(rows) == 0:
+            continue
+        dx = (geometry.origin_x + (cols[None, :] + 0.5) * geometry.resolution) - x
+        dy = (geometry.origin_y + (rows[:, None] + 0.5) * geometry.resolution) - y
+        along = (math.cos(theta) * dx + math.sin(theta) * dy) / a
+        across = (-math.sin(theta) * dx + math.cos(theta) * dy) / b
+        window = cleared[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        window[along ** 2 + across ** 2 <= 1.0] = 0
+    return cleared
+
+
+def geometry_of(resolution, origin_x, origin_y, width, height):
+    """:class:`GridGeometry` of an OccupancyGrid's ``info``; ValueError if it is unusable."""
+    values = (resolution, origin_x, origin_y)
+    if not all(math.isfinite(v) for v in values) or resolution <= 0.0:
+        raise ValueError(f'map resolution and origin must be finite, resolution > 0, got '
+                         f'{values}')
+    if width < 1 or height < 1:
+        raise ValueError(f'map must have at least one cell, got {width} x {height}')
+    return GridGeometry(float(resolution), float(origin_x), float(origin_y), int(width),
+                        int(height))
