@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from dlgp_cbf_ros.barrier.linalg import require_factorised
 from dlgp_cbf_ros.validation import finite_array
 
 
@@ -207,6 +208,64 @@ class RowEvaluation:
             On a wrong shape or NaN / infinite values.
         """
         return self._evaluate_rows(validate_points(positions, 'positions'))
+
+
+class TabulatedFit(RowEvaluation):
+    """``fit``, ``points`` and ``fit_status`` of a log-GP barrier with unit labels.
+
+    Subclasses set ``nugget``, ``_columns`` (columns of their evaluation table, one row per
+    point carrying a weight) and implement ``_solve(points, velocities) -> (kept_points, table,
+    used_nugget, factorised)``, the compiled fit; :meth:`fit` validates, handles N = 0, raises
+    on a matrix that is not PSD and reports a :class:`FitStatus`.
+    """
+
+    def _reset(self, columns):
+        self._columns = columns
+        self._points = np.zeros((0, 2))
+        self._table = np.zeros((0, columns))
+        self._fit_status = FitStatus(0, 0, self.nugget, False, 'not fitted')
+
+    @property
+    def points(self):
+        """Points carrying a weight after the last fit, shape (n_used, 2) [m]."""
+        return self._points.copy()
+
+    @property
+    def fit_status(self):
+        """The :class:`FitStatus` of the last fit."""
+        return self._fit_status
+
+    def fit(self, points, velocities=None):
+        """Fit the barrier to obstacle points and their velocities (one factorisation).
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 2)
+            Obstacle cells D in the world frame [m]; used exactly as given (select them
+            beforehand, :mod:`dlgp_cbf_ros.barrier.configured`). N = 0 is allowed.
+        velocities : array_like, shape (N, 2), optional
+            Velocities V of the points [m/s]; zeros (static obstacles) if omitted.
+
+        Returns
+        -------
+        FitStatus
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or NaN / infinite values.
+        """
+        points, velocities = validate_fit_inputs(points, velocities)
+        used_nugget = self.nugget
+        if len(points) == 0:
+            self._points, self._table = points, np.zeros((0, self._columns))
+        else:
+            kept_points, table, used_nugget, factorised = self._solve(points, velocities)
+            require_factorised(factorised, used_nugget)
+            self._points, self._table = kept_points, table
+        self._fit_status = fit_status(len(points), len(self._points), self.nugget,
+                                      used_nugget, 'nugget')
+        return self._fit_status
 
 
 @njit('float64[:, ::1](float64[:, ::1], float64[:, ::1], float64)', cache=True)

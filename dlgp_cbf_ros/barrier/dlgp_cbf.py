@@ -26,10 +26,9 @@ Numerics (see the README's Barrier section for the measurements behind each choi
 import numpy as np
 from numba import njit
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
-                                       no_constraint, RowEvaluation, se_kernel,
-                                       validate_fit_inputs)
-from dlgp_cbf_ros.barrier.linalg import cholesky_solve, require_factorised, unit_label_weights
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, no_constraint, se_kernel,
+                                       TabulatedFit)
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, unit_label_weights
 
 WEIGHT_MODES = ('positive', 'paper')
 MAX_NUGGET = 1.0
@@ -150,7 +149,7 @@ def _evaluate(positions, points, table, length_scale, c_s, d_shift):
     return h, grad, dh_dt, defined
 
 
-class DLGPCBF(RowEvaluation):
+class DLGPCBF(TabulatedFit):
     """The DLGP-CBF barrier of the paper, with exact O(N) derivatives after an O(N^3) fit.
 
     Parameters
@@ -193,59 +192,16 @@ class DLGPCBF(RowEvaluation):
         self.d_shift = float(d_shift)
         self.nugget = float(nugget)
         self.weights = weights
-        self._points = np.zeros((0, 2))
-        self._table = np.zeros((0, TABLE_COLUMNS))
-        self._fit_status = FitStatus(0, 0, self.nugget, False, 'not fitted')
-
-    @property
-    def points(self):
-        """Points carrying a weight after the last fit, shape (n_used, 2) [m]."""
-        return self._points.copy()
+        self._reset(TABLE_COLUMNS)
 
     @property
     def alpha(self):
         """Weights a = (K + nugget I)^-1 1 on :attr:`points`, shape (n_used,) [-]."""
         return self._table[:, 0].copy()
 
-    @property
-    def fit_status(self):
-        """The :class:`FitStatus` of the last fit."""
-        return self._fit_status
-
-    def fit(self, points, velocities=None):
-        """Fit the barrier to obstacle points and their velocities (one factorisation).
-
-        Parameters
-        ----------
-        points : array_like, shape (N, 2)
-            Obstacle cell centres D in the world frame [m]; used exactly as given (downsample
-            beforehand with :mod:`dlgp_cbf_ros.barrier.sampling`). N = 0 is allowed.
-        velocities : array_like, shape (N, 2), optional
-            Velocities V of the points [m/s]; zeros (static obstacles) if omitted.
-
-        Returns
-        -------
-        FitStatus
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or NaN / infinite values.
-        """
-        points, velocities = validate_fit_inputs(points, velocities)
-        used_nugget = self.nugget
-        if len(points) == 0:
-            self._points = points
-            self._table = np.zeros((0, TABLE_COLUMNS))
-        else:
-            kept_points, table, used_nugget, factorised = _fit(
-                se_kernel(points, points, self.length_scale), points, velocities, self.nugget,
-                MAX_NUGGET, self.weights == 'positive')
-            require_factorised(factorised, used_nugget)
-            self._points, self._table = kept_points, table
-        self._fit_status = fit_status(len(points), len(self._points), self.nugget,
-                                      used_nugget, 'nugget')
-        return self._fit_status
+    def _solve(self, points, velocities):
+        return _fit(se_kernel(points, points, self.length_scale), points, velocities,
+                    self.nugget, MAX_NUGGET, self.weights == 'positive')
 
     def _evaluate_rows(self, positions):
         if len(self._points) == 0:

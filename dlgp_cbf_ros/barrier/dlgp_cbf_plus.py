@@ -38,9 +38,8 @@ r_i = |p - d_i|, u_i = (p - d_i) / r_i, s = min_i r_i, e_i = exp(-(r_i - s) / l)
 import numpy as np
 from numba import njit
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
-                                       no_constraint, RowEvaluation, validate_fit_inputs)
-from dlgp_cbf_ros.barrier.linalg import cholesky_solve, require_factorised, unit_label_weights
+from dlgp_cbf_ros.barrier.base import BarrierStatus, BarrierValue, no_constraint, TabulatedFit
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, unit_label_weights
 
 MAX_NUGGET = 1.0
 # Columns of the evaluation table, one row per weighted cell: a_i, a_i v_i (2), w_i.
@@ -140,7 +139,7 @@ def _evaluate(positions, points, table, length_scale, zero_distance):
     return h, grad, dh_dt
 
 
-class DLGPCBFPlus(RowEvaluation):
+class DLGPCBFPlus(TabulatedFit):
     """Log-GP distance barrier with h = 0 at ``robot_radius + safety_margin`` from the cells.
 
     Parameters
@@ -174,9 +173,7 @@ class DLGPCBFPlus(RowEvaluation):
         self.robot_radius = float(robot_radius)
         self.safety_margin = float(safety_margin)
         self.nugget = float(nugget)
-        self._points = np.zeros((0, 2))
-        self._table = np.zeros((0, TABLE_COLUMNS))
-        self._fit_status = FitStatus(0, 0, self.nugget, False, 'not fitted')
+        self._reset(TABLE_COLUMNS)
 
     @property
     def zero_distance(self):
@@ -184,51 +181,12 @@ class DLGPCBFPlus(RowEvaluation):
         return self.robot_radius + self.safety_margin
 
     @property
-    def points(self):
-        """Cells carrying a weight after the last fit, shape (n_used, 2) [m]."""
-        return self._points.copy()
-
-    @property
     def weights(self):
         """GP weights a = (K + nugget I)^-1 1 on :attr:`points`, shape (n_used,) [-]."""
         return self._table[:, 0].copy()
 
-    @property
-    def fit_status(self):
-        """The :class:`FitStatus` of the last fit."""
-        return self._fit_status
-
-    def fit(self, points, velocities=None):
-        """Fit to obstacle cells and their velocities (one factorisation).
-
-        Parameters
-        ----------
-        points : array_like, shape (N, 2)
-            Obstacle cells in the world frame [m], used exactly as given. N = 0 is allowed.
-        velocities : array_like, shape (N, 2), optional
-            Their velocities [m/s]; zeros (static) if omitted.
-
-        Returns
-        -------
-        FitStatus
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or NaN / infinite values.
-        """
-        points, velocities = validate_fit_inputs(points, velocities)
-        used_nugget = self.nugget
-        if len(points) == 0:
-            self._points, self._table = points, np.zeros((0, TABLE_COLUMNS))
-        else:
-            kept_points, table, used_nugget, factorised = _fit(
-                points, velocities, self.length_scale, self.nugget, MAX_NUGGET)
-            require_factorised(factorised, used_nugget)
-            self._points, self._table = kept_points, table
-        self._fit_status = fit_status(len(points), len(self._points), self.nugget,
-                                      used_nugget, 'nugget')
-        return self._fit_status
+    def _solve(self, points, velocities):
+        return _fit(points, velocities, self.length_scale, self.nugget, MAX_NUGGET)
 
     def _evaluate_rows(self, positions):
         if len(self._points) == 0:

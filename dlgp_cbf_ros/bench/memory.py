@@ -8,10 +8,11 @@ sections below omit ``range_min``), the robot driven by scripted commands (no co
 1. **Blind zone** (world ``ORBIT``): the robot drives past a post of radius 0.15 m and then
    circles it at 0.6 m from its centre, at 0.3 m/s, for 10 s: the post's surface stays 0.45 m
    from the sensor, inside the blind zone, for the whole orbit. Every scan, each memory cell
-   within 0.4 m of the post is compared with the true outline: the distance from its centre to
-   the circle (a cell on the outline is within half a diagonal, 0.071 m at 0.1 m cells), and
-   that distance beyond the cell itself (0 if the outline passes through the cell); the first
-   for the cells seen in the scans of the approach too (the quantisation floor). With
+   within 0.4 m of the post is compared with the true outline: the distance from its published
+   point (perception's ``cell_points``: by default the mean of the cell's returns when it was
+   last seen; a cell centre is up to half a diagonal, 0.071 m, off) to the circle, and that
+   distance beyond the cell itself (0 if the outline passes through the cell); the first for
+   the cells seen in the scans of the approach too (the floor of a fresh scan). With
    ``--odom-noise`` the pipeline gets the simulator's noisy odometry (white noise of that standard
    deviation on x, y [m] and yaw [rad]) instead of the true pose.
 2. **Cost** (the drive of measurement 3, 250 scans of nine obstacles): every scan goes through
@@ -85,9 +86,9 @@ def scan_inputs(simulator, odom_noise):
     return np.asarray(scan.ranges, dtype=float), angles, pose, scan
 
 
-def outline_errors(centres, post_xy, radius, half_cell):
-    """Distances [m] of cell centres to a circle outline, and beyond the cell."""
-    distance = np.abs(np.hypot(*(centres - post_xy).T) - radius)
+def outline_errors(points, post_xy, radius, half_cell):
+    """Distances [m] of published cell points to a circle outline, and beyond the cell."""
+    distance = np.abs(np.hypot(*(points - post_xy).T) - radius)
     return distance, np.maximum(distance - half_cell, 0.0)
 
 
@@ -107,9 +108,9 @@ def blind_zone(seed, odom_noise):
                                       scan.range_max)
             if simulator.time >= abeam:
                 memory = result.memory
-                near = np.hypot(*(memory.cell_centres - post_xy).T) <= 0.4
-                seen = np.hypot(*(result.cell_centres - post_xy).T) <= 0.4
-                distance, beyond = outline_errors(memory.cell_centres[near], post_xy,
+                near = np.hypot(*(memory.cell_points - post_xy).T) <= 0.4
+                seen = np.hypot(*(result.cell_points - post_xy).T) <= 0.4
+                distance, beyond = outline_errors(memory.cell_points[near], post_xy,
                                                   POST['radius'], half_cell)
                 records.append({'time': simulator.time - abeam, 'cells': int(near.sum()),
                                 'seen': int(seen.sum()), 'distance': distance,
@@ -117,7 +118,7 @@ def blind_zone(seed, odom_noise):
                                 'sensor_range': float(np.hypot(*(post_xy - pose[:2])))})
                 command = (APPROACH_SPEED, APPROACH_SPEED / ORBIT_RADIUS)
             else:
-                seen = result.cell_centres[np.hypot(*(result.cell_centres - post_xy).T) <= 0.4]
+                seen = result.cell_points[np.hypot(*(result.cell_points - post_xy).T) <= 0.4]
                 approach.append(outline_errors(seen, post_xy, POST['radius'], half_cell)[0])
                 command = (APPROACH_SPEED, 0.0)
             simulator.step(*command)
@@ -235,11 +236,11 @@ def print_blind_zone(records, approach, outcome, odom_noise):
           f'{max(int(v.max()) for r in records for v in [r["values"]] if len(v))}')
     distance = np.concatenate([r['distance'] for r in records])
     beyond = np.concatenate([r['beyond'] for r in records])
-    print('   ' + describe('cell centre to true outline', distance, 'm'))
+    print('   ' + describe('published cell point to true outline', distance, 'm'))
     print('   ' + describe('outline beyond the cell', beyond, 'm'))
     print('   ' + describe('same for the cells seen in the scans of the approach', approach, 'm'))
     last = [r for r in records if r['time'] >= ORBIT_TIME - 1.0]
-    print('   ' + describe('cell centre to true outline, last second',
+    print('   ' + describe('published cell point to true outline, last second',
                            np.concatenate([r['distance'] for r in last]), 'm'))
 
 
