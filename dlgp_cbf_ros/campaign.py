@@ -4,9 +4,11 @@ r"""Campaigns: every method on many worlds, in parallel, with a statistical summ
         --out results/campaign
     python -m dlgp_cbf_ros.campaign --worlds worlds/paper.yaml worlds/one_crossing.yaml
 
-``random:N=<count>[,seed=<seed>]`` generates worlds with :mod:`dlgp_cbf_ros.worldgen` and writes
-them as YAML under ``<out>/worlds/`` so every run can be repeated alone with ``launch_all``.
-Each run is one ``launch_all`` process with a ROS domain of its own.
+``<family>:N=<count>[,seed=<seed>]`` (families: :data:`dlgp_cbf_ros.worldgen.FAMILIES`)
+generates worlds with :mod:`dlgp_cbf_ros.worldgen` and writes them as YAML under
+``<out>/worlds/`` so every run can be repeated alone with ``launch_all``. Each run is one
+``launch_all`` process with a ROS domain of its own; ``summary.md`` has a table over all worlds
+and one per family.
 
 The pool is any ``concurrent.futures.Executor``: :func:`run_campaign` only calls ``submit`` and
 waits on the futures. A cluster engine replaces the local thread pool without other changes, e.g.
@@ -30,6 +32,7 @@ from scipy import stats
 
 from dlgp_cbf_ros.control.planner import NOMINALS
 from dlgp_cbf_ros.launch_all import METHODS, PROFILES, run_name
+from dlgp_cbf_ros.worldgen import FAMILIES
 
 RUN_TIMEOUT_S = 1800.0
 # Names of generated worlds: <family>_<seed>_<index> (dlgp_cbf_ros.worldgen).
@@ -46,6 +49,7 @@ class Job:
     out: str
     nominal: str = 'goal'
     profile: str = 'default'
+    params: tuple = ()
 
 
 def expand_worlds(specs, out_dir):
@@ -89,6 +93,7 @@ def run_job(job, resume=False):
         return {'job': asdict(job), 'metrics': json.loads(stored.read_text())}
     command = [sys.executable, '-m', 'dlgp_cbf_ros.launch_all', '--world', job.world,
                '--method', job.method, '--nominal', job.nominal, '--profile', job.profile,
+               *[argument for path in job.params for argument in ('--params', path)],
                '--seed', str(job.seed),
                '--out', job.out, '--quiet', '--no-figures']
     try:
@@ -235,7 +240,8 @@ def parse_args(argv):
     """Parse the command line (exit code 2 on errors)."""
     parser = argparse.ArgumentParser(prog='campaign', description=__doc__.split('\n')[0])
     parser.add_argument('--worlds', nargs='+', required=True,
-                        help='world files and/or random:N=<count>[,seed=S]')
+                        help='world files and/or <family>:N=<count>[,seed=S] (families: '
+                             f'{", ".join(FAMILIES)})')
     parser.add_argument('--methods', nargs='+', default=['all'],
                         choices=('all',) + METHODS)
     parser.add_argument('--seed', type=int, default=0, help='simulator seed of every run')
@@ -244,6 +250,8 @@ def parse_args(argv):
                              'runs go to runs/<world>/<method>[_planner]')
     parser.add_argument('--profile', default='default', choices=PROFILES,
                         help='configuration profile of every run (launch_all --profile)')
+    parser.add_argument('--params', type=Path, action='append', default=[],
+                        help='extra ROS parameter YAML for every run (launch_all --params)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--out', type=Path, default=Path('results/campaign'))
     parser.add_argument('--resume', action='store_true',
@@ -251,6 +259,9 @@ def parse_args(argv):
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error('--workers must be at least 1')
+    for extra in args.params:
+        if not extra.is_file():
+            parser.error(f'parameter file not found: {extra}')
     args.methods = list(METHODS) if 'all' in args.methods else args.methods
     return args
 
@@ -265,7 +276,7 @@ def main(argv=None):
         return 2
     jobs = [Job(str(world), method, args.seed,
                 str(args.out / 'runs' / world.stem / run_name(method, args.nominal)),
-                args.nominal, args.profile)
+                args.nominal, args.profile, tuple(str(p.resolve()) for p in args.params))
             for world in worlds for method in args.methods]
     print(f'{len(jobs)} runs ({len(worlds)} worlds x {len(args.methods)} methods) on '
           f'{args.workers} workers', flush=True)
@@ -286,9 +297,12 @@ def main(argv=None):
         for result in results:
             handle.write(json.dumps(result) + '\n')
     (args.out / 'summary.json').write_text(json.dumps(
-        {'nominal': args.nominal, 'profile': args.profile, 'all': summary,
+        {'nominal': args.nominal, 'profile': args.profile,
+         'params': [str(path) for path in args.params], 'all': summary,
          'families': families}, indent=2) + '\n')
-    sections = [f'Nominal `{args.nominal}`, profile `{args.profile}`, seed {args.seed}.', '',
+    extras = ''.join(f', `--params {path}`' for path in args.params)
+    sections = [f'Nominal `{args.nominal}`, profile `{args.profile}`, seed {args.seed}'
+                f'{extras}.', '',
                 '### All worlds', '', format_summary(summary)]
     if len(families) > 1:
         for family, family_summary in families.items():

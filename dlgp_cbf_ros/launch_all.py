@@ -132,6 +132,8 @@ def run_overrides(args, world):
             'goal': [float(world.goal[0]), float(world.goal[1])],
             'max_linear_speed': float(preset['max_linear_speed']),
             'max_angular_speed': float(preset['max_angular_speed']),
+            'max_linear_accel': float(preset['max_linear_accel']),
+            'max_angular_accel': float(preset['max_angular_accel']),
             'nominal_speed': float(preset['nominal_speed']),
         },
     }

@@ -358,3 +358,22 @@ def test_latest_sync_plans_on_the_newest_map_and_stops_without_one(harness_facto
     harness.publish_pair(100.1, [0.05, 0.05, 0.0])
     harness.wait_commands(spin, 2)
     assert harness.last_status()['planner'].startswith('planned')
+
+
+def test_reachable_commands_ramp_up_within_the_acceleration_limits(harness_factory, spin):
+    harness = harness_factory(goal=[5.0, 0.0], reachable_commands=True, max_linear_accel=1.0,
+                              max_angular_accel=4.0, nominal_speed=0.5)
+    for step in range(4):
+        harness.publish_pair(100.0 + 0.1 * step, [0.0, 0.0, 0.0])
+        harness.wait_commands(spin, step + 1)
+    speeds = [command.twist.linear.x for command in harness.commands]
+    # First command: one control period (0.05 s) from rest; then 0.1 s between commands.
+    assert speeds == pytest.approx([0.05, 0.15, 0.25, 0.35], abs=1e-9)
+
+
+def test_without_reachable_commands_the_first_command_is_the_nominal_speed(
+        harness_factory, spin):
+    harness = harness_factory(goal=[5.0, 0.0], nominal_speed=0.5)
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0])
+    harness.wait_commands(spin, 1)
+    assert harness.commands[0].twist.linear.x == pytest.approx(0.5, abs=1e-9)

@@ -111,7 +111,8 @@ def test_solver_failure_brakes_with_fallback_status():
 
         def solve(self, **_):
             info = SimpleNamespace(status='maximum iterations reached', iter=10000,
-                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+                                   prim_res=0.5, dual_res=0.5)
             return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
 
     qp._solver = NonConverging()
@@ -119,6 +120,18 @@ def test_solver_failure_brakes_with_fallback_status():
     np.testing.assert_array_equal(u_safe, [0.0, 0.0])
     assert (status.status, status.v, status.w) == (FALLBACK, 0.0, 0.0)
     assert 'braking' in status.reason
+
+
+@pytest.mark.parametrize('theta', [0.484375, 0.48828125])
+def test_barrier_line_through_a_corner_of_the_speed_box_is_solved_not_braked(theta):
+    # Found by hypothesis: v = v_min and L w = -L w_max and the barrier row all active at
+    # once; ADMM ends at its iteration limit a few 1e-5 m/s from the answer.
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    u_safe, status = qp.certify([1.0, -2.0, theta], [0.0, 0.0],
+                                (-0.7421875, [0.0, -1.0], -0.14949692627778122))
+    assert status.status in (SOLVED, RELAXED)
+    assert PAPER_LIMITS.contains(status.v, status.w)
+    assert status.slack < 1e-3
 
 
 def test_warm_started_solver_matches_a_fresh_one_when_zero_entries_become_nonzero():
@@ -149,3 +162,48 @@ def test_invalid_inputs_raise_value_error(state, u_nom, constraint):
 def test_limits_that_forbid_stopping_are_rejected():
     with pytest.raises(ValueError, match='braking'):
         RobotLimits(max_linear_speed=0.8, min_linear_speed=0.1, max_angular_speed=1.0)
+
+
+def test_reachable_bounds_are_the_limits_around_the_previous_command():
+    box = PAPER_LIMITS.reachable((0.75, -2.7), 1.0, 4.0, 0.1)
+    assert box == pytest.approx((0.65, 0.8, -2.84, -2.3))
+    assert PAPER_LIMITS.reachable((0.0, 0.0), 1.0, 4.0, 0.0) == (0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError):
+        PAPER_LIMITS.reachable((math.nan, 0.0), 1.0, 4.0, 0.1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(theta=angles, ux=st.floats(-3, 3), uy=st.floats(-3, 3), h=st.floats(-1.0, 2.0),
+       gx=st.floats(-5, 5), gy=st.floats(-5, 5), dh_dt=st.floats(-2, 2),
+       v0=st.floats(-0.1, 0.8), w0=st.floats(-2.84, 2.84))
+def test_a_reachable_box_bounds_every_certified_command(
+        theta, ux, uy, h, gx, gy, dh_dt, v0, w0):
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    box = PAPER_LIMITS.reachable((v0, w0), 1.0, 4.0, 0.1)
+    _, status = qp.certify([0.0, 0.0, theta], [ux, uy], (h, [gx, gy], dh_dt), box)
+    assert status.status in (SOLVED, RELAXED)
+    assert box.v_min - 1e-9 <= status.v <= box.v_max + 1e-9
+    assert box.w_min - 1e-9 <= status.w <= box.w_max + 1e-9
+
+
+def test_braking_in_a_reachable_box_that_excludes_the_stop_slows_down_as_fast_as_it_can():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+
+    class NonConverging:
+        def update(self, **_):
+            pass
+
+        def warm_start(self, **_):
+            pass
+
+        def solve(self, **_):
+            info = SimpleNamespace(status='maximum iterations reached', iter=10000,
+                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+                                   prim_res=0.5, dual_res=0.5)
+            return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
+
+    qp._solver = NonConverging()
+    box = PAPER_LIMITS.reachable((0.6, 1.0), 1.0, 4.0, 0.1)
+    _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5), box)
+    assert status.status == FALLBACK
+    assert (status.v, status.w) == pytest.approx((0.5, 0.6))

@@ -50,6 +50,8 @@ FALLBACK = 'fallback'
 GRADIENT_FLOOR = 1e-9
 # Normalised barrier residual [m/s] below which a solution counts as satisfying the row.
 SLACK_TOLERANCE = 1e-6
+# Residual [m/s] under which an iteration-limited OSQP result is used (see _nearly_converged).
+NEAR_RESIDUAL = 1e-3
 _NUM_ROWS = 4
 # Fixed ADMM step size: OSQP's adaptive step stalls on this problem's near-degenerate
 # vertices (a barrier line through a corner of the speed rectangle), a fixed 1.0 does not.
@@ -109,6 +111,50 @@ class RobotLimits:
         return (self.min_linear_speed <= v <= self.max_linear_speed
                 and abs(w) <= self.max_angular_speed)
 
+    def reachable(self, command, max_linear_accel, max_angular_accel, dt):
+        """Return the limits narrowed to the commands reachable from ``command`` within ``dt``.
+
+        Parameters
+        ----------
+        command : tuple of float
+            The previous command ``(v, w)`` [m/s, rad/s], within the limits.
+        max_linear_accel, max_angular_accel : float
+            The robot's acceleration limits [m/s^2, rad/s^2], > 0.
+        dt : float
+            Time until the next command [s], >= 0.
+
+        Returns
+        -------
+        CommandBounds
+        """
+        v, w = command
+        if not (math.isfinite(v) and math.isfinite(w) and math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f'need a finite command and dt >= 0, got {command}, {dt}')
+        dv, dw = max_linear_accel * dt, max_angular_accel * dt
+        return CommandBounds(max(self.min_linear_speed, min(v - dv, self.max_linear_speed)),
+                             min(self.max_linear_speed, max(v + dv, self.min_linear_speed)),
+                             max(-self.max_angular_speed, min(w - dw, self.max_angular_speed)),
+                             min(self.max_angular_speed, max(w + dw, -self.max_angular_speed)))
+
+    def bounds(self):
+        """Return the limits as :class:`CommandBounds`."""
+        return CommandBounds(self.min_linear_speed, self.max_linear_speed,
+                             -self.max_angular_speed, self.max_angular_speed)
+
+
+class CommandBounds(NamedTuple):
+    """Box of admissible commands for one step: v in [v_min, v_max], w in [w_min, w_max].
+
+    Either the robot's limits (:meth:`RobotLimits.bounds`) or, with acceleration limits, the
+    part of them reachable from the previous command (:meth:`RobotLimits.reachable`), so that
+    the certified command is one the robot can actually execute within the step.
+    """
+
+    v_min: float
+    v_max: float
+    w_min: float
+    w_max: float
+
 
 @dataclass(frozen=True)
 class CertifyStatus:
@@ -151,6 +197,19 @@ def _succeeded(result):
     """Whether an OSQP result is a converged, finite solution."""
     return (result.info.status_val == osqp.SolverStatus.OSQP_SOLVED
             and bool(np.all(np.isfinite(result.x))))
+
+
+def _nearly_converged(result):
+    """Whether ADMM stopped at its iteration limit this close to the solution.
+
+    At a degenerate vertex (the barrier line through a corner of the speed rectangle) ADMM
+    can creep towards the answer for more than ``max_iter`` iterations; a residual below
+    ``NEAR_RESIDUAL`` is then an answer, clipped into the limits by the caller, with the slack
+    measured on the returned command.
+    """
+    return (result.info.status_val == osqp.SolverStatus.OSQP_MAX_ITER_REACHED
+            and bool(np.all(np.isfinite(result.x)))
+            and result.info.prim_res <= NEAR_RESIDUAL and result.info.dual_res <= NEAR_RESIDUAL)
 
 
 def validate_constraint(constraint):
@@ -213,7 +272,7 @@ class CBFQP:
                      polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
         return solver
 
-    def certify(self, state, u_nom, constraint):
+    def certify(self, state, u_nom, constraint, bounds=None):
         """Return the admissible leading point velocity closest to ``u_nom``.
 
         Parameters
@@ -224,6 +283,10 @@ class CBFQP:
             Nominal leading point velocity in the odom frame [m/s].
         constraint : BarrierConstraint or tuple (h, grad, dh_dt) or None
             Barrier at the leading point; None means no obstacle data, no barrier row.
+        bounds : CommandBounds, optional
+            Commands admissible in this step (default: the robot's limits). Narrower bounds
+            that exclude the stop (acceleration limits) make ``fallback`` return the
+            admissible command nearest to a stop instead of the stop.
 
         Returns
         -------
@@ -241,10 +304,10 @@ class CBFQP:
         constraint = validate_constraint(constraint)
         normal, bound = self._barrier_row(constraint)
         cos_theta, sin_theta = math.cos(theta), math.sin(theta)
-        limits = self.limits
-        lateral_limit = self.distance * limits.max_angular_speed
+        box = self.limits.bounds() if bounds is None else bounds
+        lateral = (self.distance * box.w_min, self.distance * box.w_max)
 
-        if self._admissible(u_nom, normal, bound, cos_theta, sin_theta, lateral_limit):
+        if self._admissible(u_nom, normal, bound, cos_theta, sin_theta, box, lateral):
             v, w = to_unicycle(u_nom, theta, self.distance)
             return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraint, SOLVED, 0, 0.0,
                                               '')
@@ -255,8 +318,8 @@ class CBFQP:
             Ax=np.array([normal[0], cos_theta, -sin_theta, 0.0,
                          normal[1], sin_theta, cos_theta, 0.0,
                          1.0, 0.0, 0.0, 1.0]),
-            l=np.array([bound, limits.min_linear_speed, -lateral_limit, 0.0]),
-            u=np.array([np.inf, limits.max_linear_speed, lateral_limit, np.inf]))
+            l=np.array([bound, box.v_min, lateral[0], 0.0]),
+            u=np.array([np.inf, box.v_max, lateral[1], np.inf]))
         start = time.perf_counter()
         result = self._solver.solve(raise_error=False)
         iterations = int(result.info.iter)
@@ -267,11 +330,15 @@ class CBFQP:
             result = self._solver.solve(raise_error=False)
             iterations += int(result.info.iter)
         solve_time = time.perf_counter() - start
-        if not _succeeded(result):
-            return np.zeros(2), self._status(
-                (0.0, 0.0), np.zeros(2), u_nom, constraint, FALLBACK, iterations, solve_time,
+        if not (_succeeded(result) or _nearly_converged(result)):
+            # Brake: the admissible command nearest to a stop (the stop itself by default).
+            v, w = min(max(0.0, box.v_min), box.v_max), min(max(0.0, box.w_min), box.w_max)
+            u_brake = (np.zeros(2) if (v, w) == (0.0, 0.0)
+                       else from_unicycle(v, w, theta, self.distance))
+            return u_brake, self._status(
+                (v, w), u_brake, u_nom, constraint, FALLBACK, iterations, solve_time,
                 f'OSQP failed ({result.info.status}): braking')
-        u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta)
+        u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta, box)
         if constraint is None:
             status, reason = SOLVED, 'speed limits active'
         elif bound - normal @ u_safe > SLACK_TOLERANCE:
@@ -291,24 +358,22 @@ class CBFQP:
             return np.zeros(2), bound
         return constraint.grad / norm, bound / norm
 
-    def _admissible(self, u, normal, bound, cos_theta, sin_theta, lateral_limit):
+    def _admissible(self, u, normal, bound, cos_theta, sin_theta, box, lateral_bounds):
         """Whether ``u`` satisfies every row exactly (then it is the QP's solution)."""
         v = cos_theta * u[0] + sin_theta * u[1]
         lateral = -sin_theta * u[0] + cos_theta * u[1]
-        return (normal @ u >= bound
-                and self.limits.min_linear_speed <= v <= self.limits.max_linear_speed
-                and abs(lateral) <= lateral_limit)
+        return (normal @ u >= bound and box.v_min <= v <= box.v_max
+                and lateral_bounds[0] <= lateral <= lateral_bounds[1])
 
-    def _within_limits(self, u, theta):
-        """Return ``(u, v, w)`` without the solver's residual limit violation.
+    def _within_limits(self, u, theta, box):
+        """Return ``(u, v, w)`` without the solver's residual violation of ``box``.
 
         The residual is of the order of the solver tolerance. v and w are returned as clipped
         because mapping the clipped u back to (v, w) could round outside the limits again.
         """
         v, w = to_unicycle(u, theta, self.distance)
-        limits = self.limits
-        clipped_v = min(max(v, limits.min_linear_speed), limits.max_linear_speed)
-        clipped_w = min(max(w, -limits.max_angular_speed), limits.max_angular_speed)
+        clipped_v = min(max(v, box.v_min), box.v_max)
+        clipped_w = min(max(w, box.w_min), box.w_max)
         if (clipped_v, clipped_w) == (v, w):
             return u, v, w
         return from_unicycle(clipped_v, clipped_w, theta, self.distance), clipped_v, clipped_w

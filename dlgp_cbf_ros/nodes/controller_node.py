@@ -46,6 +46,8 @@ STOPPED = 'stopped'
 CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 # Unmatched stamps kept while waiting for their partner (a few seconds of messages).
 PAIR_BUFFER = 50
+# Longest time between commands credited to the acceleration limits [s] (reachable_commands).
+MAX_REACHABLE_PERIOD = 0.5
 
 PARAMETERS = (
     ParamSpec('method', 'dlgp_cbf', 'controller: CBF-QP with the DLGP-CBF, GP-CBF or DLGP-CBF+ '
@@ -67,6 +69,13 @@ PARAMETERS = (
     ParamSpec('alpha_gain', 0.2, 'gain of alpha(h) = gain * h (0.2 DLGP-CBF, 1.0 GP-CBF)',
               0.001, 100.0, unit='1/s'),
     ParamSpec('slack_weight', 100.0, 'penalty on the barrier-row slack of the QP', 1.0, 1e6),
+    ParamSpec('reachable_commands', False, 'CBF-QP: certify only commands reachable from the '
+              'previous one within the time to the next (max_linear_accel, max_angular_accel); '
+              'false: any command within the speed limits, as published'),
+    ParamSpec('max_linear_accel', 1.0, 'robot acceleration limit of v (reachable_commands; the '
+              'launcher sets the preset value)', 0.01, 100.0, unit='m/s^2'),
+    ParamSpec('max_angular_accel', 4.0, 'robot acceleration limit of w (reachable_commands; the '
+              'launcher sets the preset value)', 0.01, 1000.0, unit='rad/s^2'),
     ParamSpec('goal', [math.nan, math.nan], 'goal [x, y] in odom; NaN: wait for goal_pose',
               unit='m'),
     ParamSpec('goal_tolerance', 0.1, 'stop when the leading point (MPC: the robot) is this '
@@ -203,6 +212,9 @@ class ControllerNode(Node):
             raise ValueError('nominal planner needs goal mode: in filter mode the nominal '
                              'command is cmd_vel_in')
         self.limits = RobotLimits(p.max_linear_speed, p.min_linear_speed, p.max_angular_speed)
+        # The robot starts at rest; reachable_commands narrows the QP around the last command.
+        self.last_command = (0.0, 0.0)
+        self.last_command_time = None
         if self.is_mpc:
             self.mpc = MPCDCBF(MPCSettings(
                 horizon=p.mpc_horizon, time_step=p.mpc_time_step, gamma=p.mpc_gamma,
@@ -553,7 +565,7 @@ class ControllerNode(Node):
                 nominal = self.nominal.command(point, self.goal)
             u_nom = nominal.u
             reason_prefix = 'goal reached; ' if nominal.reached else ''
-        u_safe, status = self.qp.certify(pose, u_nom, barrier)
+        u_safe, status = self.qp.certify(pose, u_nom, barrier, self.command_bounds(stamp))
         self.counters['relaxed'] += status.status == RELAXED
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
@@ -571,6 +583,24 @@ class ControllerNode(Node):
             'u_nom_x': float(u_nom[0]), 'u_nom_y': float(u_nom[1]),
             'u_x': float(u_safe[0]), 'u_y': float(u_safe[1]), 'deviation': status.deviation,
             'status': status.status, 'reason': reason_prefix + status.reason}, start)
+
+    def command_bounds(self, stamp):
+        """Commands the QP may certify now: all within the limits, or those reachable.
+
+        With ``reachable_commands`` the box is narrowed to what the robot's acceleration
+        limits reach from the previous command by the next one, one period of message time
+        after this stamp (the period between the last two commands; ``control_period`` at
+        first), so that a certified command is one the robot executes.
+        """
+        p = self.params
+        if not p.reachable_commands:
+            return None
+        now = stamp_to_sec(stamp)
+        period = p.control_period
+        if self.last_command_time is not None and now > self.last_command_time:
+            period = min(now - self.last_command_time, MAX_REACHABLE_PERIOD)
+        return self.limits.reachable(self.last_command, p.max_linear_accel, p.max_angular_accel,
+                                     period)
 
     def compute_mpc(self, stamp, pose, tracks, start):
         """MPC-DCBF along the planned path, or the straight one from where the goal was taken."""
@@ -601,6 +631,8 @@ class ControllerNode(Node):
     def publish(self, stamp, v, w, level, values, start):
         """Publish cmd_vel and controller/status (keys of the README's Design section)."""
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
+        self.last_command = (float(v), float(w))
+        self.last_command_time = stamp_to_sec(stamp)
         self.armed = True
         self.counters['commands'] += 1
         values = dict(values, v=float(v), w=float(w), nominal=self.nominal_source(),
