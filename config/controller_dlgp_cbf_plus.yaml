@@ -9,6 +9,11 @@ controller_node:
     # alpha_gain <= max_linear_accel / max_linear_speed (1.25 1/s for the paper preset) keeps
     # the braking this asks for within the robot's deceleration.
     alpha_gain: 1.0
+    # Certify only commands the robot's acceleration limits reach by the next step (the
+    # launcher sets max_linear_accel / max_angular_accel from the preset). Without it the QP
+    # swings w between +-2.84 rad/s step to step near obstacles and the robot cannot follow:
+    # 4 of the 8 at-fault collisions of the first random-world campaign (README, Results).
+    reachable_commands: true
     slack_weight: 100.0
     max_linear_speed: 0.22
     min_linear_speed: -0.1
