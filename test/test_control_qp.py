@@ -21,6 +21,22 @@ finite = st.floats(-1.0, 1.0, allow_nan=False)
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 
 
+class NonConvergingSolver:
+    """Stand-in for OSQP that always stops at its iteration limit far from a solution."""
+
+    def update(self, **_):
+        pass
+
+    def warm_start(self, **_):
+        pass
+
+    def solve(self, **_):
+        info = SimpleNamespace(status='maximum iterations reached', iter=10000,
+                               status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+                               prim_res=0.5, dual_res=0.5)
+        return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
+
+
 def half_plane_projection(u_nom, constraint, alpha):
     """Closed-form solution of min |u - u_nom|^2 s.t. grad . u >= -dh_dt - alpha h."""
     h, grad, dh_dt = constraint
@@ -102,20 +118,7 @@ def test_flat_barrier_with_a_violated_condition_reports_the_violation_as_slack()
 def test_solver_failure_brakes_with_fallback_status():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    class NonConverging:
-        def update(self, **_):
-            pass
-
-        def warm_start(self, **_):
-            pass
-
-        def solve(self, **_):
-            info = SimpleNamespace(status='maximum iterations reached', iter=10000,
-                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
-                                   prim_res=0.5, dual_res=0.5)
-            return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
-
-    qp._solver = NonConverging()
+    qp._solver = NonConvergingSolver()
     u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5))
     np.testing.assert_array_equal(u_safe, [0.0, 0.0])
     assert (status.status, status.v, status.w) == (FALLBACK, 0.0, 0.0)
@@ -189,20 +192,7 @@ def test_a_reachable_box_bounds_every_certified_command(
 def test_braking_in_a_reachable_box_that_excludes_the_stop_slows_down_as_fast_as_it_can():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    class NonConverging:
-        def update(self, **_):
-            pass
-
-        def warm_start(self, **_):
-            pass
-
-        def solve(self, **_):
-            info = SimpleNamespace(status='maximum iterations reached', iter=10000,
-                                   status_val=osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
-                                   prim_res=0.5, dual_res=0.5)
-            return SimpleNamespace(info=info, x=np.array([0.5, 0.5, 0.0]))
-
-    qp._solver = NonConverging()
+    qp._solver = NonConvergingSolver()
     box = PAPER_LIMITS.reachable((0.6, 1.0), 1.0, 4.0, 0.1)
     _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5), box)
     assert status.status == FALLBACK
