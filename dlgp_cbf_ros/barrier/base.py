@@ -211,19 +211,26 @@ class RowEvaluation:
 
 
 class TabulatedFit(RowEvaluation):
-    """``fit``, ``points`` and ``fit_status`` of a log-GP barrier with unit labels.
+    """``fit``, ``points`` and ``fit_status`` of a GP barrier fitted in one factorisation.
 
-    Subclasses set ``nugget``, ``_columns`` (columns of their evaluation table, one row per
-    point carrying a weight) and implement ``_solve(points, velocities) -> (kept_points, table,
-    used_nugget, factorised)``, the compiled fit; :meth:`fit` validates, handles N = 0, raises
-    on a matrix that is not PSD and reports a :class:`FitStatus`.
+    Subclasses name the attribute holding their requested diagonal term in ``diagonal_term``
+    (``'nugget'``, GP-CBF's ``'noise'``), call ``_reset(columns)`` with the number of columns
+    of their evaluation table (one row per point carrying a weight) and implement
+    ``_solve(points, velocities) -> (kept_points, table, used_diagonal, factorised)``;
+    :meth:`fit` validates, handles N = 0, raises on a matrix that is not PSD and reports a
+    :class:`FitStatus`.
     """
+
+    diagonal_term = 'nugget'
 
     def _reset(self, columns):
         self._columns = columns
         self._points = np.zeros((0, 2))
         self._table = np.zeros((0, columns))
-        self._fit_status = FitStatus(0, 0, self.nugget, False, 'not fitted')
+        self._fit_status = FitStatus(0, 0, self._requested_diagonal(), False, 'not fitted')
+
+    def _requested_diagonal(self):
+        return getattr(self, self.diagonal_term)
 
     @property
     def points(self):
@@ -256,15 +263,15 @@ class TabulatedFit(RowEvaluation):
             On wrong shapes or NaN / infinite values.
         """
         points, velocities = validate_fit_inputs(points, velocities)
-        used_nugget = self.nugget
+        requested = used = self._requested_diagonal()
         if len(points) == 0:
             self._points, self._table = points, np.zeros((0, self._columns))
         else:
-            kept_points, table, used_nugget, factorised = self._solve(points, velocities)
-            require_factorised(factorised, used_nugget)
+            kept_points, table, used, factorised = self._solve(points, velocities)
+            require_factorised(factorised, used)
             self._points, self._table = kept_points, table
-        self._fit_status = fit_status(len(points), len(self._points), self.nugget,
-                                      used_nugget, 'nugget')
+        self._fit_status = fit_status(len(points), len(self._points), requested, used,
+                                      self.diagonal_term)
         return self._fit_status
 
 

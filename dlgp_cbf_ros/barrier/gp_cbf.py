@@ -18,13 +18,14 @@ both barriers.
 
 import numpy as np
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, fit_status, FitStatus,
-                                       no_constraint, RowEvaluation, se_kernel,
-                                       validate_fit_inputs)
-from dlgp_cbf_ros.barrier.linalg import cholesky_solve, guarded_cholesky
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, no_constraint, se_kernel,
+                                       TabulatedFit)
+from dlgp_cbf_ros.barrier.linalg import cholesky_solve, cholesky_with_nugget
+
+MAX_NOISE = 1.0
 
 
-class GPCBF(RowEvaluation):
+class GPCBF(TabulatedFit):
     """GP-CBF with the published parameters.
 
     Parameters
@@ -46,11 +47,17 @@ class GPCBF(RowEvaluation):
         Constant c standing in for obstacle motion [1/s] (published: 0.4); evaluations report
         dh/dt = -motion_bound.
 
+    ``fit(points, velocities=None)`` takes the unsafe samples, already selected (see
+    :func:`sampling.gp_cbf_samples`); velocities are accepted for interface compatibility with
+    :class:`DLGPCBF`, validated, and not used.
+
     Raises
     ------
     ValueError
         If a parameter is out of range.
     """
+
+    diagonal_term = 'noise'
 
     def __init__(self, length_scale=0.17, signal_std=1.0, noise=1e-4, prior_mean=1.0,
                  unsafe_label=-1.0, robot_radius=0.1, motion_bound=0.4):
@@ -71,55 +78,25 @@ class GPCBF(RowEvaluation):
         self.unsafe_label = float(unsafe_label)
         self.robot_radius = float(robot_radius)
         self.motion_bound = float(motion_bound)
-        self._points = np.zeros((0, 2))
-        self._beta = np.zeros(0)
-        self._fit_status = FitStatus(0, 0, self.noise, False, 'not fitted')
-
-    @property
-    def fit_status(self):
-        """The :class:`FitStatus` of the last fit."""
-        return self._fit_status
+        self._reset(1)
 
     def _kernel(self, queries, points):
         return self.signal_variance * se_kernel(queries, points, self.length_scale)
 
-    def fit(self, points, velocities=None):
-        """Fit to the unsafe samples (one factorisation); ``velocities`` are ignored.
-
-        Parameters
-        ----------
-        points : array_like, shape (N, 2)
-            Unsafe samples [m], already selected (see :func:`sampling.gp_cbf_samples`).
-        velocities : array_like, shape (N, 2), optional
-            Accepted for interface compatibility with :class:`DLGPCBF`; validated, not used.
-
-        Returns
-        -------
-        FitStatus
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or NaN / infinite values.
-        """
-        points, _ = validate_fit_inputs(points, velocities)
-        self._points = points
-        count = len(points)
-        used_noise = self.noise
-        if count == 0:
-            self._beta = np.zeros(0)
-        else:
-            factor, used_noise = guarded_cholesky(self._kernel(points, points), self.noise)
-            centred_labels = np.full(count, self.unsafe_label - self.prior_mean)
-            self._beta = cholesky_solve(factor, centred_labels)
-        self._fit_status = fit_status(count, count, self.noise, used_noise, 'noise')
-        return self._fit_status
+    def _solve(self, points, velocities):
+        # velocities are validated by fit and not used: the published barrier is static.
+        factor, used_noise, factorised = cholesky_with_nugget(
+            self._kernel(points, points), self.noise, MAX_NOISE)
+        if not factorised:
+            return points, np.zeros((0, 1)), used_noise, False
+        centred_labels = np.full(len(points), self.unsafe_label - self.prior_mean)
+        return points, cholesky_solve(factor, centred_labels)[:, None], used_noise, True
 
     def _evaluate_rows(self, positions):
         count = len(positions)
         if len(self._points) == 0:
             return no_constraint(count)
-        weighted = self._kernel(positions, self._points) * self._beta
+        weighted = self._kernel(positions, self._points) * self._table[:, 0]
         weighted_sum = weighted.sum(axis=1)
         h = self.prior_mean + weighted_sum - self.robot_radius
         grad = (weighted @ self._points - weighted_sum[:, None] * positions) / (
