@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from dlgp_cbf_ros.bench.perception import heading_command, ObstacleRecord
+from dlgp_cbf_ros.bench.perception import heading_command, ObstacleRecord, observe_visibility
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
 from dlgp_cbf_ros.perception.tracking import TrackerParams
 from dlgp_cbf_ros.sim.simulator import Simulator
@@ -190,17 +190,7 @@ def slow_movers(seed, velocity_window, match=0.5):
                                       scan.range_max)
             truth_xy = world.obstacle_poses(scan.stamp)[:, :2]
             truth_v = world.obstacle_velocities(scan.stamp)
-            geometry = result.geometry
-            low = np.array([geometry.origin_x, geometry.origin_y]) + params.cluster_eps
-            high = (np.array([geometry.origin_x, geometry.origin_y])
-                    + np.array([geometry.width, geometry.height]) * geometry.resolution
-                    - params.cluster_eps)
-            for index, record in enumerate(records):
-                cells = result.cell_centres
-                near = cells[np.hypot(*(cells - truth_xy[index]).T) <= seen_radius[index]]
-                seen = (len(near) >= params.cluster_min_samples
-                        and np.all((near >= low) & (near <= high)))
-                record.observe(scan.stamp, seen, truth_v[index], params.tracker.max_misses)
+            observe_visibility(records, result, params, truth_xy, truth_v, seen_radius)
             for track in result.tracks:
                 distance = np.hypot(*(truth_xy - (track.x, track.y)).T)
                 index = int(np.argmin(distance))

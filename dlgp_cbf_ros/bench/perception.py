@@ -88,6 +88,26 @@ class ObstacleRecord:
         return 'steady'
 
 
+def observe_visibility(records, result, params, truth_xy, truth_v, seen_radius):
+    """Tell each obstacle's record whether perception could see it in this scan.
+
+    An obstacle counts as seen when at least ``cluster_min_samples`` occupied cells lie within
+    its ``seen_radius`` [m] and all of them inside the grid's interior (``cluster_eps`` from
+    the edge, where clusters are cut).
+    """
+    cells = result.cell_centres
+    geometry = result.geometry
+    origin = np.array([geometry.origin_x, geometry.origin_y])
+    low = origin + params.cluster_eps
+    high = (origin + np.array([geometry.width, geometry.height]) * geometry.resolution
+            - params.cluster_eps)
+    for index, record in enumerate(records):
+        near = cells[np.hypot(*(cells - truth_xy[index]).T) <= seen_radius[index]]
+        seen = (len(near) >= params.cluster_min_samples
+                and np.all((near >= low) & (near <= high)))
+        record.observe(result.stamp, seen, truth_v[index], params.tracker.max_misses)
+
+
 def run(world_name, duration, speed, seed, match, replay=None):
     """Drive, perceive and collect per-scan costs [s] and one ObstacleRecord per obstacle.
 
@@ -113,17 +133,7 @@ def run(world_name, duration, speed, seed, match, replay=None):
             costs.append(time.perf_counter() - start)
             truth_xy = world.obstacle_poses(scan.stamp)[:, :2]
             truth_v = world.obstacle_velocities(scan.stamp)
-            cells = result.cell_centres
-            geometry = result.geometry
-            origin = np.array([geometry.origin_x, geometry.origin_y])
-            low = origin + params.cluster_eps
-            high = (origin + np.array([geometry.width, geometry.height]) * geometry.resolution
-                    - params.cluster_eps)
-            for index, record in enumerate(records):
-                near = cells[np.hypot(*(cells - truth_xy[index]).T) <= seen_radius[index]]
-                seen = (len(near) >= params.cluster_min_samples
-                        and np.all((near >= low) & (near <= high)))
-                record.observe(scan.stamp, seen, truth_v[index], params.tracker.max_misses)
+            observe_visibility(records, result, params, truth_xy, truth_v, seen_radius)
             for track in result.tracks:
                 distance = np.hypot(*(truth_xy - (track.x, track.y)).T)
                 index = int(np.argmin(distance))
