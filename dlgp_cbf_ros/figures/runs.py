@@ -60,21 +60,33 @@ def _robot_patch(x, y, yaw, radius, colour):
                      linestyle=':', edgecolor=colour, linewidth=1.2)
 
 
-def draw_trajectories(world, runs, path, snapshots):
-    """Draw every run's path over the obstacles and save to ``path``."""
-    radius = MODELS[world.robot.model].footprint_radius
-    figure, axes = plt.subplots(figsize=(9, 5.5))
-    dynamic_index = 0
+def draw_obstacles(axes, world):
+    """Draw every obstacle at t = 0 (static black, movers in colour); return the movers.
+
+    Returns
+    -------
+    list of (Obstacle, str)
+        Each moving obstacle with its colour, for the caller's sweeps and snapshots.
+    """
+    movers = []
     for obstacle in world.obstacles:
         if not obstacle.is_dynamic:
             axes.add_patch(_obstacle_patch(obstacle, 0.0, color='black'))
             continue
-        colour = DYNAMIC_COLOURS[dynamic_index % len(DYNAMIC_COLOURS)]
-        dynamic_index += 1
-        horizon = max(float(_series(rows, 'time')[-1]) for rows in runs.values())
+        colour = DYNAMIC_COLOURS[len(movers) % len(DYNAMIC_COLOURS)]
+        axes.add_patch(_obstacle_patch(obstacle, 0.0, color=colour, alpha=0.8))
+        movers.append((obstacle, colour))
+    return movers
+
+
+def draw_trajectories(world, runs, path, snapshots):
+    """Draw every run's path over the obstacles and save to ``path``."""
+    radius = MODELS[world.robot.model].footprint_radius
+    figure, axes = plt.subplots(figsize=(9, 5.5))
+    horizon = max((float(_series(rows, 'time')[-1]) for rows in runs.values()), default=0.0)
+    for obstacle, colour in draw_obstacles(axes, world):
         track = np.array([obstacle.position_at(t) for t in np.linspace(0, horizon, 200)])
         axes.plot(track[:, 0], track[:, 1], color=colour, linewidth=0.8, alpha=0.5)
-        axes.add_patch(_obstacle_patch(obstacle, 0.0, color=colour, alpha=0.8))
         for t in snapshots:
             axes.add_patch(_obstacle_patch(obstacle, t, fill=False, linestyle=':',
                                            edgecolor=colour, linewidth=1.2))

@@ -20,7 +20,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
 import numpy as np  # noqa: E402
 
-from dlgp_cbf_ros.figures.runs import _obstacle_patch, DYNAMIC_COLOURS  # noqa: E402
+from dlgp_cbf_ros.figures.runs import draw_obstacles  # noqa: E402
 from dlgp_cbf_ros.sim.world import world_from_dict  # noqa: E402
 from dlgp_cbf_ros.worldgen import ARENA_PAD, BUILDERS, generate  # noqa: E402
 
@@ -37,16 +37,9 @@ def _arena_corners(arena):
 def draw_world(axes, generated):
     """Draw one :class:`dlgp_cbf_ros.worldgen.GeneratedWorld` into ``axes``."""
     world = world_from_dict(generated.data)
-    dynamic_index = 0
-    for obstacle in world.obstacles:
-        if not obstacle.is_dynamic:
-            axes.add_patch(_obstacle_patch(obstacle, 0.0, color='black'))
-            continue
-        colour = DYNAMIC_COLOURS[dynamic_index % len(DYNAMIC_COLOURS)]
-        dynamic_index += 1
+    for obstacle, colour in draw_obstacles(axes, world):
         sweep = obstacle.waypoints
         axes.plot(sweep[:, 0], sweep[:, 1], color=colour, linewidth=0.8, alpha=0.6)
-        axes.add_patch(_obstacle_patch(obstacle, 0.0, color=colour, alpha=0.8))
         start, velocity = obstacle.position_at(0.0), obstacle.velocity_at(0.0)
         arrow = 0.8 * velocity / max(np.linalg.norm(velocity), 1e-9)
         axes.annotate('', xy=start + arrow, xytext=start,
