@@ -42,7 +42,7 @@ perception_node:
     # Obstacle memory (on: the safe choice; config/profile_paper.yaml turns it off for Table I).
     memory: true
     memory_timeout: 10.0
-    memory_blind_timeout: 60.0
+    memory_blind_timeout: 600.0
     memory_max_travel: 10.0
     memory_track_timeout: 2.0
     memory_track_max_std: 0.5

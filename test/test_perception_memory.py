@@ -267,3 +267,37 @@ def test_bad_memory_bounds_and_bad_scans_raise_clear_errors():
     pipeline.process(np.full(BEAMS, np.nan), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
     with pytest.raises(ValueError, match='not after'):
         pipeline.process(np.ones(BEAMS), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
+
+
+@pytest.mark.parametrize('no_return', [math.inf, -math.inf, math.nan],
+                         ids=['dropped', 'too_close', 'nan'])
+def test_blind_cell_of_a_stalled_robot_persists_until_a_return_from_beyond_refutes_it(no_return):
+    # The robot stands still for 300 s beside a cell in its blind zone; the beams through the
+    # cell read "no return" (a real driver, the simulator or a broken beam): the cell stays.
+    # Then the obstacle has left and the same beams return from a wall 3 m away: it is cleared.
+    memory, geometry, flat, _, range_min = one_cell_memory(MemoryParams())
+    silent = np.full(BEAMS, no_return)
+    for k in range(3000):
+        free = FreeSpace(silent, beam_angles(), (0.0, 0.0, 0.0), range_min, RANGE_MAX)
+        kept = memory.update(geometry, flat if k == 0 else flat[:0], flat if k == 0 else flat[:0],
+                             free, (0.0, 0.0, 0.0), k * PERIOD)
+        if k:
+            assert list(kept.cells) == list(flat) and kept.blind == 1
+    far_wall = np.full(BEAMS, 3.0)
+    free = FreeSpace(far_wall, beam_angles(), (0.0, 0.0, 0.0), range_min, RANGE_MAX)
+    kept = memory.update(geometry, flat[:0], flat[:0], free, (0.0, 0.0, 0.0), 300.0)
+    assert len(kept.cells) == 0 and kept.cleared == 1
+
+
+def test_blind_cell_is_kept_while_one_beam_through_it_has_no_return_beyond():
+    # A partly occupied blind cell: most beams through it pass, the one that hits is dropped.
+    memory, geometry, flat, _, range_min = one_cell_memory(MemoryParams())
+    memory.update(geometry, flat, flat,
+                  FreeSpace(np.full(BEAMS, 3.0), beam_angles(), (0.0, 0.0, 0.0), range_min,
+                            RANGE_MAX), (0.0, 0.0, 0.0), 0.0)
+    angles = beam_angles()
+    ranges = np.full(BEAMS, 3.0)
+    ranges[np.argmin(np.abs(angles - math.atan2(0.05, 0.55)))] = math.inf
+    free = FreeSpace(ranges, angles, (0.0, 0.0, 0.0), range_min, RANGE_MAX)
+    kept = memory.update(geometry, flat[:0], flat[:0], free, (0.0, 0.0, 0.0), PERIOD)
+    assert list(kept.cells) == list(flat) and kept.cleared == 0

@@ -108,8 +108,9 @@ PARAMETERS = (
               'published)'),
     ParamSpec('memory_timeout', 10.0, 'a remembered cell outside the blind zone is forgotten '
               'this long after it was last seen', 0.1, 600.0, unit='s'),
-    ParamSpec('memory_blind_timeout', 60.0, 'the same bound inside the blind zone (nearer than '
-              'range_min)', 0.1, 3600.0, unit='s'),
+    ParamSpec('memory_blind_timeout', 600.0, 'the same bound inside the blind zone (nearer '
+              'than range_min): a backstop, the travel bound is the one that matters there',
+              0.1, 3600.0, unit='s'),
     ParamSpec('memory_max_travel', 10.0, 'a remembered cell is forgotten once the robot has '
               'travelled this far since it was last seen (path + range_min x rotation)', 0.1,
               1000.0, unit='m'),

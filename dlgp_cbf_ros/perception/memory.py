@@ -5,8 +5,11 @@ loses an obstacle as the robot comes close to it. The memory keeps, on the grid'
 (so a remembered cell does not move with the robot), every cell seen occupied with no significant
 velocity, and decides for each one not seen in this scan:
 
-- **blind**: part of the cell is nearer than ``range_min`` to the sensor: no beam can see it, so
-  it persists;
+- **blind**: part of the cell is nearer than ``range_min`` to the sensor: no beam can see it. It
+  is cleared only when every beam through it returned from beyond it (a finite, valid range past
+  its far corner: an obstacle in the cell would have hidden that return); otherwise it persists.
+  A beam with no return proves nothing here, because a real VLP-16 driver drops the returns of an
+  obstacle inside its minimum range and such a beam reads exactly as one into open space;
 - **visible and free**: all of it is within the valid range and every beam through it passed
   beyond its far corner (free-space ray evidence): it is cleared at once, so the memory keeps no
   ghost of an obstacle that has left;
@@ -19,9 +22,13 @@ nothing about what lies behind.
 
 Every remembered cell decays. Its trust is ``1 - max(age / T, travel / S)`` where ``age`` [s] and
 ``travel`` [m] are counted since it was last seen occupied; ``T`` is ``static_timeout`` for a cell
-outside the blind zone and ``blind_timeout`` inside it (nothing can confirm a blind cell, and
-a robot stopped in front of a wall must not forget the wall), ``S`` is ``max_travel`` (odometry
-drift grows with the distance driven; rotation counts as the arc it sweeps at ``range_min``). A
+outside the blind zone and ``blind_timeout`` inside it, ``S`` is ``max_travel`` (odometry
+drift grows with the distance driven; rotation counts as the arc it sweeps at ``range_min``).
+Inside the blind zone the travel bound is the one that matters: a robot stopped in front of a
+wall has no odometry drift and must not forget the wall however long it waits, and an obstacle
+that left is refuted by the returns through its cells (above), so ``blind_timeout`` is only a
+long backstop (600 s by default; it was 60 s, and a robot stalled in a U trap for 60 s forgot
+the trap's wall and drove into it). A
 cell is forgotten when its trust falls below 0, so the bounds are hard: no static cell outlives
 ``blind_timeout`` seconds or ``max_travel`` metres without confirmation, none outside the blind
 zone outlives ``static_timeout``. The memory spans the perception grid; cells leaving it are
@@ -60,7 +67,7 @@ class MemoryParams:
         A remembered cell outside the blind zone is forgotten this long after it was last seen
         occupied [s].
     blind_timeout : float
-        The same bound for a cell in the blind zone [s].
+        The same bound for a cell in the blind zone [s]: a backstop (module docstring).
     max_travel : float
         Every remembered cell is forgotten once the robot has travelled this far since it was
         last seen [m] (path length plus ``range_min`` times the rotation).
@@ -73,7 +80,7 @@ class MemoryParams:
     """
 
     static_timeout: float = 10.0
-    blind_timeout: float = 60.0
+    blind_timeout: float = 600.0
     max_travel: float = 10.0
     track_timeout: float = 2.0
     track_max_std: float = 0.5
@@ -118,9 +125,12 @@ class FreeSpace:
         with np.errstate(invalid='ignore'):
             usable = np.isfinite(ranges) & (ranges >= range_min)
             free = np.where(usable, np.minimum(ranges, range_max), 0.0)
+        # A finite valid return proves the beam free up to it even through the blind zone; +inf
+        # does not (a dropped too-close return reads as +inf on a real VLP-16).
+        self.returned = free.copy()
         free[np.isposinf(ranges)] = range_max
         self.free = free
-        self._table = None
+        self._tables = {}
 
     def _windows(self, points, half_sizes):
         """Beam index windows ``[lo, hi]`` (unwrapped), ranges and validity of discs."""
@@ -159,24 +169,29 @@ class FreeSpace:
         if self.wraps:
             covered = covered[:self.count] | covered[self.count:]
         self.free[covered] = 0.0
-        self._table = None
+        self._tables.pop('free', None)
 
-    def _minimum(self, lo, hi):
-        """Smallest free range over beams ``lo..hi`` (sparse table, O(1) per query)."""
-        if self._table is None:
-            values = np.r_[self.free, self.free] if self.wraps else self.free
-            levels = [values]
+    def _minimum(self, name, lo, hi):
+        """Smallest of ``self.<name>`` (``free`` or ``returned``) over beams ``lo..hi``.
+
+        A sparse table per array: O(1) per query.
+        """
+        table = self._tables.get(name)
+        if table is None:
+            per_beam = getattr(self, name)
+            values = np.r_[per_beam, per_beam] if self.wraps else per_beam
+            table = [values]
             width = 1
             while 2 * width <= len(values):
-                previous = levels[-1]
-                levels.append(np.minimum(previous[:-width], previous[width:]))
+                previous = table[-1]
+                table.append(np.minimum(previous[:-width], previous[width:]))
                 width *= 2
-            self._table = levels
+            self._tables[name] = table
         level = np.floor(np.log2(hi - lo + 1)).astype(np.int64)
         result = np.empty(len(lo))
         for index in np.unique(level):
             chosen = level == index
-            row = self._table[index]
+            row = table[index]
             result[chosen] = np.minimum(row[lo[chosen]], row[hi[chosen] - (1 << index) + 1])
         return result
 
@@ -205,7 +220,7 @@ class FreeSpace:
         lo, hi, rho, valid = self._windows(points, half_sizes)
         eligible = valid & (rho - half_sizes >= self.range_min)
         if np.any(eligible):
-            reach[eligible] = self._minimum(lo[eligible], hi[eligible])
+            reach[eligible] = self._minimum('free', lo[eligible], hi[eligible])
         return reach, rho
 
     def visible_free(self, points, half_sizes):
@@ -215,6 +230,22 @@ class FreeSpace:
         """
         reach, rho = self.reach(points, half_sizes)
         return reach > rho + half_sizes
+
+    def returned_beyond(self, points, half_sizes):
+        """Whether every beam through each disc returned from beyond it (a finite valid range).
+
+        The evidence that clears a blind cell (module docstring); same parameters as
+        :meth:`reach`, returns a bool array (N,). False for a disc containing the sensor or
+        outside the field of view.
+        """
+        refuted = np.zeros(len(points), dtype=bool)
+        if self.count < 2 or len(points) == 0:
+            return refuted
+        lo, hi, rho, valid = self._windows(points, half_sizes)
+        if np.any(valid):
+            beyond = self._minimum('returned', lo[valid], hi[valid])
+            refuted[valid] = beyond > rho[valid] + half_sizes[valid]
+        return refuted
 
 
 @dataclass(frozen=True)
@@ -334,8 +365,9 @@ class ObstacleMemory:
         half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
         rho = np.hypot(*(centres - free_space.sensor_xy).T)
         blind = rho - half < free_space.range_min
-        free_space.block(centres[blind], half[blind])
         cleared = np.zeros(len(cells), dtype=bool)
+        cleared[blind] = free_space.returned_beyond(centres[blind], half[blind])
+        free_space.block(centres[blind & ~cleared], half[blind & ~cleared])
         cleared[~blind] = free_space.visible_free(centres[~blind], half[~blind])
         age = stamp - self.seen_time[cells]
         moved = self.travel - self.seen_travel[cells]
