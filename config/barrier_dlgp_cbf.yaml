@@ -1,11 +1,11 @@
-# DLGP-CBF barrier node (paper defaults; numerics documented in the README's Barrier section).
+# DLGP-CBF barrier node (paper defaults; numerics documented in docs/barrier.md).
 barrier_node:
   ros__parameters:
     barrier: dlgp_cbf
     length_scale: 0.9
     c_s: 1.0
     d_shift: 0.1
-    # Safety parameter: the nugget and the downsampling move the h = 0 level set (the README's Barrier section).
+    # Safety parameter: the nugget and the downsampling move the h = 0 level set (docs/barrier.md).
     nugget: 1.0e-4
     weights: positive
     downsample_strategy: voxel_nearest

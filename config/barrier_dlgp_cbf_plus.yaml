@@ -1,4 +1,4 @@
-# DLGP-CBF+ barrier node (README, Barrier: DLGP-CBF+): h = 0 at footprint_radius + safety_margin
+# DLGP-CBF+ barrier node (docs/barrier.md, DLGP-CBF+): h = 0 at footprint_radius + safety_margin
 # from the obstacle cells; h is in metres, |grad h| <= 1.
 barrier_node:
   ros__parameters:
@@ -11,7 +11,7 @@ barrier_node:
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U
-    # out of the fit); fit + evaluate cost about 0.14 ms at N = 60 (README, Barrier fidelity).
+    # out of the fit); fit + evaluate cost about 0.14 ms at N = 60 (docs/barrier.md, Barrier fidelity).
     downsample_strategy: nearest
     voxel_size: 0.2
     max_points: 60

@@ -1,4 +1,4 @@
-# The same CBF-QP with the DLGP-CBF+ barrier (README, Barrier: DLGP-CBF+).
+# The same CBF-QP with the DLGP-CBF+ barrier (docs/barrier.md, DLGP-CBF+).
 # Speed limits and nominal_speed are overwritten by the launcher from the world's robot preset;
 # leading_point_distance and sync_mode come from common.yaml.
 controller_node:
@@ -12,7 +12,7 @@ controller_node:
     # Certify only commands the robot's acceleration limits reach by the next step (the
     # launcher sets max_linear_accel / max_angular_accel from the preset). Without it the QP
     # swings w between +-2.84 rad/s step to step near obstacles and the robot cannot follow:
-    # 4 of the 8 at-fault collisions of the first random-world campaign (README, Results).
+    # 4 of the 8 at-fault collisions of the first random-world campaign (docs/experiment_and_campaigns.md).
     reachable_commands: true
     slack_weight: 100.0
     max_linear_speed: 0.22

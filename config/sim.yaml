@@ -1,4 +1,4 @@
-# Simulator node (dlgp_cbf_ros.nodes.sim_node); parameter meanings: the README's Simulator section.
+# Simulator node (dlgp_cbf_ros.nodes.sim_node); parameter meanings: docs/simulator.md.
 sim_node:
   ros__parameters:
     world: paper

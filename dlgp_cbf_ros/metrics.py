@@ -1,6 +1,6 @@
 """Episode metrics of one run, computed from its per-step trajectory rows (pure, no rclpy).
 
-Definitions (also in the README):
+Definitions (also in docs/experiment_and_campaigns.md):
 
 - clearance: distance between the robot's footprint circle (radius of the world's robot model)
   and the nearest obstacle surface, ground truth from the simulator; negative = overlap.

@@ -3,7 +3,7 @@ r"""Seeded generators of navigation worlds for campaigns, by family (pure, no rc
 Every world is a straight start-to-goal task for a Burger with the ``paper`` preset and a VLP-16.
 World ``i`` of family ``f`` and seed ``s`` depends only on ``(f, s, i)``.
 
-Families (their parameters in full: README, World families):
+Families (their parameters in full: docs/simulator.md, World families):
 
 - ``random``: 10-16 m, 2-5 static cylinders scattered around the straight path and 1-3 moving
   cylinders that shuttle across it (6 m back and forth, centred on a point of the path, tilted up
@@ -149,7 +149,7 @@ def random_world_dict(index, seed=0):
                   'start': [round(float(start[0]), 3), round(float(start[1]), 3),
                             round(heading, 4)]},
         'goal': [round(float(goal[0]), 3), round(float(goal[1]), 3)],
-        # Same sensor as worlds/paper.yaml (range_min 0.1 m, see the README).
+        # Same sensor as worlds/paper.yaml (range_min 0.1 m, see docs/limitations.md).
         'sensor': {'type': 'vlp16', 'range_min': 0.1},
         'time_limit': round(float(3.0 * length / nominal + 20.0), 1),
         'obstacles': obstacles,

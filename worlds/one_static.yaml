@@ -3,7 +3,7 @@ name: one_static
 robot: {model: burger, preset: paper, start: [0.0, 0.0, 0.0]}
 goal: [5.0, 0.0]
 # range_min 0.1 m: the VLP-16 driver's 0.9 m default would blind the memoryless grid to every
-# obstacle nearer than ~0.9 m (README, 'Simulated VLP-16 minimum range').
+# obstacle nearer than ~0.9 m (docs/limitations.md, 'Simulated VLP-16 minimum range').
 sensor: {type: vlp16, range_min: 0.1}
 time_limit: 25.0
 obstacles:

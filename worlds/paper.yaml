@@ -1,7 +1,7 @@
 # The paper's experiment (Sec. V-A): a TurtleBot3 with a VLP-16 drives from (-8, 3) to (10, -2)
 # among black static circles and coloured dynamic circles of different speeds crossing the straight
 # path. The paper gives no obstacle positions or speeds; this layout follows one written rule (see
-# the README's Simulator section) and was not tuned to any method's results:
+# docs/simulator.md) and was not tuned to any method's results:
 #   - the path is the straight segment start -> goal (18.68 m, direction u, left normal n);
 #   - static circles sit on the path or up to 0.9 m beside it, at 15-92 % of its length;
 #   - each dynamic circle crosses the path at a point, timed so that a robot driving straight at
@@ -11,7 +11,7 @@ robot: {model: burger, preset: paper, start: [-8.0, 3.0, -0.2709]}   # yaw towar
 goal: [10.0, -2.0]
 goal_tolerance: 0.2
 # range_min 0.1 m: the VLP-16 driver's 0.9 m default would blind the memoryless grid to every
-# obstacle nearer than ~0.9 m (README, 'Simulated VLP-16 minimum range').
+# obstacle nearer than ~0.9 m (docs/limitations.md, 'Simulated VLP-16 minimum range').
 sensor: {type: vlp16, horizontal_resolution_deg: 0.2, rate_hz: 10.0, noise_std: 0.008,
          range_min: 0.1}
 time_limit: 90.0

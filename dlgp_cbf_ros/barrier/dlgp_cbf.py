@@ -4,7 +4,7 @@ h(p, D) = -c_s log mu(p, D) - d_shift,  mu = k~(p)^T a,  a = (K + nugget I)^-1 1
 
 with the SE kernel k(p, q) = exp(-|p - q|^2 / (2 l^2)) and labels Y = 1.
 
-Numerics (see the README's Barrier section for the measurements behind each choice):
+Numerics (see docs/barrier.md, Design and numerics, for the measurements behind each choice):
 
 * One guarded Cholesky factorisation per :meth:`DLGPCBF.fit` (more only when positive weights
   prune points); every quantity an evaluation needs that depends only on the data is

@@ -5,8 +5,8 @@ useful as a LiDAR barrier: it is fitted on the obstacle cells in one factorisati
 informative far from them, depends explicitly on the cell positions (so dh/dt follows from the
 tracked velocities) and has exact derivatives. Its SE kernel with l = 0.9 m also interpolates
 mu ~ 1 across gaps and makes h quadratic, not a distance, so where h = 0 lies depends on the
-number and layout of the obstacles (README, Barrier fidelity). This barrier changes the kernel
-and the scaling, after Wu et al. (Log-GPIS, RA-L 2021):
+number and layout of the obstacles (docs/barrier.md, Barrier fidelity). This barrier changes the
+kernel and the scaling, after Wu et al. (Log-GPIS, RA-L 2021):
 
     mu(p) = k~(p)^T a,  a = (K + nugget I)^-1 1,  k(p, q) = exp(-|p - q| / l),
     h(p) = -l log mu(p) - (robot_radius + safety_margin).
@@ -20,7 +20,7 @@ For any layout, with d_min the distance to the nearest weighted cell,
 
 so the zero level lies within a few l of ``robot_radius + safety_margin`` from the cells and
 gaps are never merged (each side counts by its own distance); |grad h| <= 1 everywhere and
-h grows like the distance far away, never saturating. See the README for the measurements that
+h grows like the distance far away, never saturating. See docs/barrier.md for the measurements that
 chose l = 0.01 m.
 
 Derivatives, exact for the fitted data, O(N) per evaluation after an O(N^2) fit. With

@@ -15,7 +15,7 @@ import numpy as np
 
 from dlgp_cbf_ros.validation import finite_array
 
-# README, Design: a constraint evaluated farther than this from our own leading point was
+# docs/design.md: a constraint evaluated farther than this from our own leading point was
 # computed for another pose or another L and must not be used.
 EVALUATION_POINT_TOLERANCE = 1e-6
 

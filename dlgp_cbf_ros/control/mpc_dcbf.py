@@ -41,7 +41,7 @@ import numpy as np
 from dlgp_cbf_ros.control.cbf_qp import FALLBACK, SOLVED
 from dlgp_cbf_ros.control.leading_point import validate_pose
 
-# Ellipse columns of the tracked_obstacles message (the README's Design section).
+# Ellipse columns of the tracked_obstacles message (docs/design.md, Topics).
 TRACK_FIELDS = ('x', 'y', 'a', 'b', 'theta', 'vx', 'vy', 'ax', 'ay')
 # Unused slots hold a unit circle this far from the robot [m]: its barrier is about this large
 # and moves by at most a few metres over the horizon, so h_{k+1} >= (1 - gamma) h_k holds.

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Speed and acceleration limits per preset (README, Design). Burger / Waffle Pi speeds are
+# Speed and acceleration limits per preset (docs/design.md). Burger / Waffle Pi speeds are
 # the TurtleBot3 teleop caps, accelerations the Gazebo model's 1.0 m/s^2; their angular
 # acceleration is not published, 4 rad/s^2 is used for every preset. The paper preset is fast
 # enough for the paper's ~30 s arrival over ~19 m (about 0.6 m/s).

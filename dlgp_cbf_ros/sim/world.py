@@ -1,6 +1,6 @@
 """World files: schema, validation and the analytic motion and geometry of obstacles.
 
-A world is a YAML mapping (schema: README, Simulator). Loading validates every field and rejects
+A world is a YAML mapping (schema: docs/simulator.md). Loading validates every field and rejects
 unknown keys, raising ``ValueError`` that names the source file and the field. Obstacle motion is
 analytic (static, constant velocity, or a waypoint polyline at constant speed), so poses,
 velocities and ground-truth distances are available at any time without running the simulator.
