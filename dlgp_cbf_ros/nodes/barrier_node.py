@@ -3,7 +3,7 @@
 Thin ROS wrapper around :mod:`dlgp_cbf_ros.barrier`. It converts messages, applies the explicit
 training-set selection (:mod:`dlgp_cbf_ros.barrier.sampling`), refits once per new
 ``obstacle_cells`` message and evaluates h, grad h and dh/dt at p + L [cos th, sin th]. The
-``barrier/constraint`` layout, the stamps and the pairing rules are those of README, Design.
+``barrier/constraint`` layout, the stamps and the pairing rules are those of docs/design.md.
 """
 
 import math
@@ -11,16 +11,15 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES
-from dlgp_cbf_ros.nodes.common import (MAP_QOS, sensor_qos, ParamSpec, STAGE_QOS,
-                                       declare_parameters, make_cloud, make_status, read_cloud,
-                                       run_node, stamp_key, stamp_to_sec, yaw_of)
+from dlgp_cbf_ros.nodes.common import (MANAGED_PARAMETERS, ManagedNode, MAP_QOS, sensor_qos,
+                                       ParamSpec, STAGE_QOS, make_cloud, make_status,
+                                       read_cloud, run_node, stamp_key, stamp_to_sec, yaw_of)
 
 NODE_NAME = 'barrier_node'
 CELL_FIELDS = ('x', 'y', 'vx', 'vy')
@@ -40,7 +39,7 @@ PARAMETERS = (
     ParamSpec('c_s', 1.0, 'DLGP-CBF scaling factor c_s', 1e-6, 1e6),
     ParamSpec('d_shift', 0.1, 'DLGP-CBF safety margin adjustment d_shift', -10.0, 10.0),
     ParamSpec('nugget', 1e-4, 'DLGP-CBF term added to the diagonal of K (moves the safe set: '
-              'see the README, Barrier)', 0.0, 1.0),
+              'see docs/barrier.md)', 0.0, 1.0),
     ParamSpec('weights', 'positive', 'DLGP-CBF weights: positive (pruned so that mu > 0 '
               'everywhere) or paper (literal; h undefined where mu <= 0)',
               choices=('positive', 'paper')),
@@ -84,25 +83,36 @@ def field_occupancy(h, h_max):
     return np.rint(100.0 * scaled).astype(np.int8)
 
 
-class BarrierNode(Node):
-    """Publish the barrier constraint at the leading point for every usable odometry message."""
+class BarrierNode(ManagedNode):
+    """Publish the barrier constraint at the leading point for every usable odometry message.
+
+    A lifecycle node (:class:`ManagedNode`); an activation starts from no cells and no
+    odometry.
+    """
 
     def __init__(self, **node_kwargs):
-        super().__init__(NODE_NAME, **node_kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
-        self.barrier = make_barrier(self.params)
+        super().__init__(NODE_NAME, PARAMETERS, **node_kwargs)
+
+    def build(self, params):
+        """Build the barrier and the interfaces."""
+        self.barrier = make_barrier(params)
+        self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
+                                                            STAGE_QOS)
+        self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
+                          if params.publish_field else None)
+        self.diagnostics_pub = self.create_managed_publisher(DiagnosticArray, 'diagnostics',
+                                                             QoSProfile(depth=10))
+        self.create_managed_subscription(PointCloud2, 'obstacle_cells', self.on_cells,
+                                         STAGE_QOS)
+        self.create_managed_subscription(Odometry, 'odom', self.on_odom,
+                                         sensor_qos(params.sync_mode))
+
+    def reset_inputs(self):
+        """Forget the cells and odometry received before this activation."""
         self._pending_cells = {}
         self._pending_odom = {}
         self._latest_cells = None
         self._fitted_cells = None
-        self.constraint_pub = self.create_publisher(PointCloud2, 'barrier/constraint', STAGE_QOS)
-        self.field_pub = (self.create_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
-                          if self.params.publish_field else None)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics',
-                                                     QoSProfile(depth=10))
-        self.create_subscription(PointCloud2, 'obstacle_cells', self.on_cells, STAGE_QOS)
-        self.create_subscription(Odometry, 'odom', self.on_odom,
-                                 sensor_qos(self.params.sync_mode))
 
     # --- input -------------------------------------------------------------------------------
 
@@ -229,7 +239,7 @@ class BarrierNode(Node):
 
 def main(args=None):
     """Run the barrier node (``ros2 run dlgp_cbf_ros barrier_node``)."""
-    return run_node(lambda: BarrierNode(), PARAMETERS, DESCRIPTION, args)
+    return run_node(BarrierNode, PARAMETERS + MANAGED_PARAMETERS, DESCRIPTION, args)
 
 
 if __name__ == '__main__':

@@ -1,12 +1,14 @@
-"""Shared node plumbing: parameter tables, QoS profiles, message conversions, ``main`` runner.
+"""Shared node plumbing: parameter tables, lifecycle base, QoS, message conversions, ``main``.
 
 Every node describes its parameters once, as a tuple of :class:`ParamSpec`; the same table declares
-them (with ``ParameterDescriptor`` ranges), prints ``--help`` and feeds the README tables.
+them (with ``ParameterDescriptor`` ranges), prints ``--help`` and feeds the README tables. The
+perception, barrier and controller nodes are lifecycle nodes built on :class:`ManagedNode`.
 """
 
 import math
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion, Twist, TwistStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from sensor_msgs.msg import PointCloud2, PointField
@@ -94,10 +97,14 @@ class Params:
         return dict(self.__dict__)
 
 
-def declare_parameters(node, specs):
-    """Declare every spec on ``node`` and return the resulting values.
+def declare_specs(node, specs):
+    """Declare every spec on ``node`` with its descriptor (rclpy enforces the number ranges)."""
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
 
-    Ranges are enforced by rclpy for numbers; choices are checked here.
+
+def read_parameters(node, specs):
+    """Return the current values of the declared ``specs``.
 
     Raises
     ------
@@ -106,11 +113,17 @@ def declare_parameters(node, specs):
     """
     values = {}
     for spec in specs:
-        value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        value = node.get_parameter(spec.name).value
         if spec.choices and value not in spec.choices:
             raise ValueError(f'parameter {spec.name}={value!r} must be one of {spec.choices}')
         values[spec.name] = value
     return Params(values)
+
+
+def declare_parameters(node, specs):
+    """Declare every spec on ``node`` and return the resulting values (see read_parameters)."""
+    declare_specs(node, specs)
+    return read_parameters(node, specs)
 
 
 def format_parameter_table(specs):
@@ -126,6 +139,160 @@ def format_parameter_table(specs):
         lines.append(f'| `{spec.name}` | `{spec.default!r}` | {allowed} | {spec.unit} | '
                      f'{spec.description} |')
     return '\n'.join(lines)
+
+
+# --- managed (lifecycle) nodes ----------------------------------------------------------------
+
+# Declared by every ManagedNode besides its own table; listed by --help after that table.
+MANAGED_PARAMETERS = (
+    ParamSpec('autostart', True, 'configure and activate at start (false: stay unconfigured '
+              'until a lifecycle transition is requested, e.g. by a lifecycle manager)'),
+)
+
+
+class ManagedNode(LifecycleNode):
+    """Lifecycle node of this stack, in the manner of Nav2's servers.
+
+    The parameters are declared at construction and read at every configure, so a configure
+    that failed on a bad value can be retried after ``ros2 param set``. The ROS interfaces
+    live from configure to cleanup: publishers are lifecycle publishers (silent unless
+    active), subscription callbacks run only while active (other messages are dropped) and
+    timers tick only while active (restarted from zero at every activation).
+
+    A subclass passes its name and parameter table to ``__init__`` and implements
+    ``build(params)`` (core objects and interfaces, made with the ``create_managed_*``
+    methods; raises ValueError on inconsistent parameters) and ``reset_inputs()`` (called at
+    every activation: forget what arrived before). It may override ``stop_outputs()``, called
+    while the publishers are still enabled when the node leaves the active state.
+
+    With ``autostart`` (default) the constructor configures and activates the node and
+    raises the error of a failed configure, as an unmanaged node would.
+
+    Attributes
+    ----------
+    params : Params
+        Parameter values read by the last configure.
+    is_active : bool
+        Whether the node is in the active state.
+    configure_failure : Exception or None
+        Why the last configure failed (None after a successful one).
+    """
+
+    def __init__(self, node_name, specs, **node_kwargs):
+        super().__init__(node_name, **node_kwargs)
+        self.specs = tuple(specs)
+        self.params = None
+        self.is_active = False
+        self.configure_failure = None
+        self._managed_publishers = []
+        self._managed_subscriptions = []
+        self._managed_timers = []
+        declare_specs(self, self.specs + MANAGED_PARAMETERS)
+        if read_parameters(self, MANAGED_PARAMETERS).autostart:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise self.configure_failure
+            if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                raise RuntimeError(f'{node_name}: activation failed')
+
+    # --- interfaces between configure and cleanup ------------------------------------------
+
+    def create_managed_publisher(self, msg_type, topic, qos):
+        """Create a lifecycle publisher (publishes only while active), destroyed at cleanup."""
+        publisher = self.create_lifecycle_publisher(msg_type, topic, qos)
+        self._managed_publishers.append(publisher)
+        return publisher
+
+    def create_managed_subscription(self, msg_type, topic, callback, qos):
+        """Create a subscription whose ``callback`` runs only while active."""
+        def while_active(msg):
+            if self.is_active:
+                callback(msg)
+        subscription = self.create_subscription(msg_type, topic, while_active, qos)
+        self._managed_subscriptions.append(subscription)
+        return subscription
+
+    def create_managed_timer(self, period, callback, clock=None):
+        """Create a timer [s] that ticks only while active, one ``period`` after activation."""
+        timer = self.create_timer(period, callback, clock=clock, autostart=False)
+        self._managed_timers.append(timer)
+        return timer
+
+    def _destroy_interfaces(self):
+        self.is_active = False
+        for publisher in self._managed_publishers:
+            self.destroy_lifecycle_publisher(publisher)
+        for subscription in self._managed_subscriptions:
+            self.destroy_subscription(subscription)
+        for timer in self._managed_timers:
+            self.destroy_timer(timer)
+        self._managed_publishers, self._managed_subscriptions, self._managed_timers = [], [], []
+
+    def _leave_active(self):
+        self.stop_outputs()
+        self.is_active = False
+        for timer in self._managed_timers:
+            timer.cancel()
+
+    # --- hooks of the subclass -------------------------------------------------------------
+
+    def build(self, params):
+        """Build the core objects and the interfaces from ``params`` (subclass)."""
+        raise NotImplementedError
+
+    def reset_inputs(self):
+        """Forget every input received before this activation (subclass)."""
+        raise NotImplementedError
+
+    def stop_outputs(self):
+        """Leave the outputs in a safe state before the publishers are disabled (optional)."""
+
+    # --- transitions -----------------------------------------------------------------------
+
+    def on_configure(self, state):
+        """Read the parameters and build; FAILURE (and nothing built) on a bad parameter."""
+        try:
+            self.params = read_parameters(self, self.specs)
+            self.build(self.params)
+        except Exception as error:  # reported as the transition's result, not raised
+            self.configure_failure = error
+            self._destroy_interfaces()
+            if isinstance(error, ValueError):
+                self.get_logger().error(f'configure failed: {error}')
+                return TransitionCallbackReturn.FAILURE
+            self.get_logger().error(f'configure failed: {error!r}\n{traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+        self.configure_failure = None
+        return super().on_configure(state)
+
+    def on_activate(self, state):
+        """Forget earlier inputs, start the timers, process inputs and enable the publishers."""
+        self.reset_inputs()
+        for timer in self._managed_timers:
+            timer.reset()
+        self.is_active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state):
+        """Stop the outputs, the timers and input processing; disable the publishers."""
+        self._leave_active()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state):
+        """Destroy the publishers, subscriptions and timers made by configure."""
+        self._destroy_interfaces()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state):
+        """From any state: stop the outputs if active, then destroy the interfaces."""
+        if state.label == 'active':
+            self._leave_active()
+        self._destroy_interfaces()
+        return super().on_shutdown(state)
+
+    def on_error(self, state):
+        """Destroy the interfaces after a transition raised, and return to unconfigured."""
+        self._destroy_interfaces()
+        return super().on_error(state)
 
 
 def run_node(node_factory, specs, description, args=None):

@@ -24,7 +24,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from dlgp_cbf_ros.control.cbf_qp import CBFQP, FALLBACK, RELAXED, RobotLimits
@@ -35,10 +34,10 @@ from dlgp_cbf_ros.control.nominal import GoToGoal
 from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, geometry_of,
                                           GridPlanner, NOMINALS, PlannerSettings)
 from dlgp_cbf_ros.control.stall import StallDetector
-from dlgp_cbf_ros.nodes.common import (MAP_QOS, ParamSpec, RELIABLE_QOS, sensor_qos, STAGE_QOS,
-                                       declare_parameters, make_status, make_twist, read_cloud,
-                                       read_twist, run_node, stamp_key, stamp_to_sec,
-                                       twist_type, yaw_of)
+from dlgp_cbf_ros.nodes.common import (MANAGED_PARAMETERS, ManagedNode, MAP_QOS, ParamSpec,
+                                       RELIABLE_QOS, sensor_qos, STAGE_QOS, make_status,
+                                       make_twist, read_cloud, read_twist, run_node, stamp_key,
+                                       stamp_to_sec, twist_type, yaw_of)
 
 CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
@@ -198,12 +197,18 @@ def map_from_message(msg):
     return values.reshape(geometry.height, geometry.width), geometry
 
 
-class ControllerNode(Node):
-    """Publish safe ``cmd_vel`` from odometry and the barrier constraint or tracked ellipses."""
+class ControllerNode(ManagedNode):
+    """Publish safe ``cmd_vel`` from odometry and the barrier constraint or tracked ellipses.
+
+    A lifecycle node (:class:`ManagedNode`): leaving the active state publishes one zero
+    command; an activation starts from no inputs, so the watchdog counts from then.
+    """
 
     def __init__(self, **node_kwargs):
-        super().__init__('controller_node', **node_kwargs)
-        self.params = p = declare_parameters(self, PARAMETERS)
+        super().__init__('controller_node', PARAMETERS, **node_kwargs)
+
+    def build(self, p):
+        """Check the parameters, build the QP or MPC, nominal, planner and interfaces."""
         self.is_mpc = p.method == 'mpc_dcbf'
         if self.is_mpc and p.mode == 'filter':
             raise ValueError(f'filter mode needs a CBF method {CBF_METHODS}: MPC-DCBF '
@@ -211,10 +216,11 @@ class ControllerNode(Node):
         if p.mode == 'filter' and p.nominal == 'planner':
             raise ValueError('nominal planner needs goal mode: in filter mode the nominal '
                              'command is cmd_vel_in')
+        goal = np.asarray(p.goal, dtype=float)
+        if goal.shape != (2,):
+            raise ValueError(f'goal must be [x, y], got {p.goal}')
+        self.goal = goal if np.all(np.isfinite(goal)) else None
         self.limits = RobotLimits(p.max_linear_speed, p.min_linear_speed, p.max_angular_speed)
-        # The robot starts at rest; reachable_commands narrows the QP around the last command.
-        self.last_command = (0.0, 0.0)
-        self.last_command_time = None
         if self.is_mpc:
             self.mpc = MPCDCBF(MPCSettings(
                 horizon=p.mpc_horizon, time_step=p.mpc_time_step, gamma=p.mpc_gamma,
@@ -225,36 +231,16 @@ class ControllerNode(Node):
         else:
             self.qp = CBFQP(self.limits, p.leading_point_distance, p.alpha_gain, p.slack_weight)
         self.nominal = GoToGoal(p.nominal_speed, p.goal_tolerance, p.slowdown_distance)
-        goal = np.asarray(p.goal, dtype=float)
-        if goal.shape != (2,):
-            raise ValueError(f'goal must be [x, y], got {p.goal}')
-        self.goal = goal if np.all(np.isfinite(goal)) else None
-        self.path_start = None
         self.planner = None
         if p.nominal == 'planner':
             self.planner = GridPlanner(PlannerSettings(
                 footprint_radius=p.footprint_radius, margin=p.planner_margin,
                 clearance_distance=p.planner_clearance_distance,
                 occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis))
-        self.plan = None                # last Plan of the planner
-        self.plan_time = None           # its message time [s]
-        self.plan_ms = math.nan         # its compute time [ms]
-        # Planning inputs, 'map' -> (values, geometry) and (CBF methods; MPC-DCBF pairs its
-        # tracks anyway) 'tracks' -> (M, 9) ellipses, or error text. Exact sync: per stamp key.
-        self.planning_inputs = {'map': OrderedDict(), 'tracks': OrderedDict()}
-        self.latest_inputs = {'map': None, 'tracks': None}   # latest sync: the newest
-        self.waiting = OrderedDict()    # exact sync: key -> (stamp, pose, obstacles, wall time)
         self.tracks_for_planner = (self.planner is not None and not self.is_mpc
                                    and p.planner_mover_speed > 0.0)
         self.stall = None if self.is_mpc else StallDetector(
             p.stall_window, p.stall_progress_ratio, p.stall_min_nominal_speed)
-        self.stalled = False
-
-        self.odometry = OrderedDict()   # stamp key -> (stamp, pose or error text)
-        self.obstacles = OrderedDict()  # stamp key -> constraint / tracks or error text
-        self.received = {}              # input name -> node-clock receipt time [s]
-        self.filter_input = None        # (v, w) or error text
-        self.armed = False              # a command was published: the watchdog may stop it
         self.last_stop_reason = ''
         self.counters = dict.fromkeys(('commands', 'relaxed', 'fallback', 'stopped',
                                        'rejected', 'unmatched', 'replans', 'no_path',
@@ -262,31 +248,71 @@ class ControllerNode(Node):
         self.last_level = DiagnosticStatus.OK
         self.last_message = 'waiting for inputs'
 
-        self.cmd_publisher = self.create_publisher(twist_type(p.stamped_cmd), 'cmd_vel',
-                                                   RELIABLE_QOS)
-        self.status_publisher = self.create_publisher(DiagnosticStatus, 'controller/status',
-                                                      RELIABLE_QOS)
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(Odometry, 'odom', self.on_odometry, sensor_qos(p.sync_mode))
+        self.cmd_publisher = self.create_managed_publisher(twist_type(p.stamped_cmd), 'cmd_vel',
+                                                           RELIABLE_QOS)
+        self.status_publisher = self.create_managed_publisher(
+            DiagnosticStatus, 'controller/status', RELIABLE_QOS)
+        self.diagnostics_publisher = self.create_managed_publisher(DiagnosticArray,
+                                                                   'diagnostics', 10)
+        self.create_managed_subscription(Odometry, 'odom', self.on_odometry,
+                                         sensor_qos(p.sync_mode))
         obstacle_topic = 'tracked_obstacles' if self.is_mpc else 'barrier/constraint'
-        self.create_subscription(PointCloud2, obstacle_topic, self.on_obstacles, STAGE_QOS)
+        self.create_managed_subscription(PointCloud2, obstacle_topic, self.on_obstacles,
+                                         STAGE_QOS)
         if p.mode == 'filter':
-            self.create_subscription(twist_type(p.stamped_cmd_in), 'cmd_vel_in',
-                                     self.on_cmd_in, RELIABLE_QOS)
+            self.create_managed_subscription(twist_type(p.stamped_cmd_in), 'cmd_vel_in',
+                                             self.on_cmd_in, RELIABLE_QOS)
         else:
-            self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, RELIABLE_QOS)
+            self.create_managed_subscription(PoseStamped, 'goal_pose', self.on_goal,
+                                             RELIABLE_QOS)
         if self.planner is not None:
             # Maps are reliable + transient local (REP-2003): a late reader gets the last one.
-            self.create_subscription(OccupancyGrid, p.map_topic, self.on_map, MAP_QOS)
+            self.create_managed_subscription(OccupancyGrid, p.map_topic, self.on_map, MAP_QOS)
             if self.tracks_for_planner:
-                self.create_subscription(PointCloud2, 'tracked_obstacles',
-                                         self.on_planner_tracks, STAGE_QOS)
+                self.create_managed_subscription(PointCloud2, 'tracked_obstacles',
+                                                 self.on_planner_tracks, STAGE_QOS)
             if p.sync_mode == 'exact':
                 # Steady clock: a step waiting for its map holds sim time still.
-                self.create_timer(p.map_timeout / 2.0, self.expire_waiting,
-                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_timer(p.control_period, self.on_watchdog)
-        self.create_timer(1.0, self.publish_diagnostics)
+                self.create_managed_timer(p.map_timeout / 2.0, self.expire_waiting,
+                                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_managed_timer(p.control_period, self.on_watchdog)
+        self.create_managed_timer(1.0, self.publish_diagnostics)
+
+    def reset_inputs(self):
+        """Start from no inputs, at rest: nothing received before counts as fresh."""
+        # The robot starts at rest; reachable_commands narrows the QP around the last command.
+        self.last_command = (0.0, 0.0)
+        self.last_command_time = None
+        self.plan_ms = math.nan         # compute time of the last plan [ms]
+        # Planning inputs, 'map' -> (values, geometry) and (CBF methods; MPC-DCBF pairs its
+        # tracks anyway) 'tracks' -> (M, 9) ellipses, or error text. Exact sync: per stamp key.
+        self.planning_inputs = {'map': OrderedDict(), 'tracks': OrderedDict()}
+        self.latest_inputs = {'map': None, 'tracks': None}   # latest sync: the newest
+        self.waiting = OrderedDict()    # exact sync: key -> (stamp, pose, obstacles, wall time)
+        self.odometry = OrderedDict()   # stamp key -> (stamp, pose or error text)
+        self.obstacles = OrderedDict()  # stamp key -> constraint / tracks or error text
+        self.received = {}              # input name -> node-clock receipt time [s]
+        self.filter_input = None        # (v, w) or error text
+        self.armed = False              # a command was published: the watchdog may stop it
+        self.restart_approach()
+
+    def stop_outputs(self):
+        """Command zero velocity once: an inactive controller publishes nothing after it."""
+        self.stop(self.get_clock().now().to_msg(), 'inactive (lifecycle)',
+                  level=DiagnosticStatus.OK)
+
+    def restart_approach(self):
+        """Approach the goal anew: replan, empty the stall window, MPC from the next pose."""
+        self.path_start = None
+        self.plan = None                # last Plan of the planner
+        self.plan_time = None           # its message time [s]
+        self.stalled = False
+        if self.planner is not None:
+            self.planner.reset()
+        if self.stall is not None:
+            self.stall.reset()
+        if self.is_mpc:
+            self.mpc.reset()
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -346,14 +372,7 @@ class ControllerNode(Node):
                                    f'{goal.tolist()} (need finite, frame odom)')
             return
         self.goal = goal
-        self.path_start = None
-        self.plan = self.plan_time = None
-        if self.planner is not None:
-            self.planner.reset()
-        if self.stall is not None:
-            self.stall.reset()
-        if self.is_mpc:
-            self.mpc.reset()
+        self.restart_approach()
 
     def on_map(self, msg):
         """Store the map to plan on."""
@@ -629,7 +648,7 @@ class ControllerNode(Node):
             'u_y': 0.0, 'deviation': nan, 'status': STOPPED, 'reason': reason}, start)
 
     def publish(self, stamp, v, w, level, values, start):
-        """Publish cmd_vel and controller/status (keys of the README's Design section)."""
+        """Publish cmd_vel and controller/status (keys: docs/design.md, Topics)."""
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
         self.last_command = (float(v), float(w))
         self.last_command_time = stamp_to_sec(stamp)
@@ -682,7 +701,7 @@ class ControllerNode(Node):
 
 def main(args=None):
     """Run the controller node."""
-    return run_node(ControllerNode, PARAMETERS, DESCRIPTION, args)
+    return run_node(ControllerNode, PARAMETERS + MANAGED_PARAMETERS, DESCRIPTION, args)
 
 
 if __name__ == '__main__':

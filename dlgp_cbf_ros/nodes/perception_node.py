@@ -19,15 +19,13 @@ from geometry_msgs.msg import Point
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from dlgp_cbf_ros.nodes.common import (declare_parameters, make_cloud, make_status, MAP_QOS,
-                                       ParamSpec, quaternion_from_yaw, RELIABLE_QOS, run_node,
-                                       sensor_qos, STAGE_QOS, yaw_of,
-                                       stamp_to_sec)
+from dlgp_cbf_ros.nodes.common import (make_cloud, make_status, MANAGED_PARAMETERS, ManagedNode,
+                                       MAP_QOS, ParamSpec, quaternion_from_yaw, RELIABLE_QOS,
+                                       run_node, sensor_qos, STAGE_QOS, yaw_of, stamp_to_sec)
 from dlgp_cbf_ros.perception.kalman import KalmanParams
 from dlgp_cbf_ros.perception.measurement import ShapeParams
 from dlgp_cbf_ros.perception.memory import MemoryParams
@@ -216,30 +214,43 @@ def markers_message(header, tracks):
     return MarkerArray(markers=markers)
 
 
-class PerceptionNode(Node):
-    """Thin ROS wrapper around :class:`PerceptionPipeline`; see the module docstring."""
+class PerceptionNode(ManagedNode):
+    """Thin ROS wrapper around :class:`PerceptionPipeline`; see the module docstring.
+
+    A lifecycle node (:class:`ManagedNode`). An activation starts from no odometry and no
+    waiting scans; the tracks and the obstacle memory of the pipeline live from configure to
+    cleanup (they age with message time and travel as usual).
+    """
 
     def __init__(self, **node_kwargs):
-        super().__init__(NODE_NAME, **node_kwargs)
-        self.values = declare_parameters(self, PARAMETERS)
-        self.exact = self.values.sync_mode == 'exact'
-        self.pipeline = PerceptionPipeline(pipeline_params(self.values))
-        self.poses = PoseBuffer(self.values.pose_history, self.values.max_pose_extrapolation)
+        super().__init__(NODE_NAME, PARAMETERS, **node_kwargs)
+
+    def build(self, params):
+        """Build the pipeline and the interfaces."""
+        self.exact = params.sync_mode == 'exact'
+        self.pipeline = PerceptionPipeline(pipeline_params(params))
+        self.grid_pub = self.create_managed_publisher(OccupancyGrid, 'obstacle_grid', MAP_QOS)
+        self.memory_pub = self.create_managed_publisher(OccupancyGrid, 'obstacle_memory',
+                                                        MAP_QOS)
+        self.cells_pub = self.create_managed_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
+        self.tracks_pub = self.create_managed_publisher(PointCloud2, 'tracked_obstacles',
+                                                        STAGE_QOS)
+        self.markers_pub = self.create_managed_publisher(MarkerArray, 'tracked_obstacles/markers',
+                                                         RELIABLE_QOS)
+        self.diagnostics_pub = self.create_managed_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_managed_subscription(LaserScan, 'scan', self.on_scan,
+                                         sensor_qos(params.sync_mode))
+        self.create_managed_subscription(Odometry, 'odom', self.on_odom,
+                                         sensor_qos(params.sync_mode))
+        # Steady clock: waiting for odometry must expire even when sim time stands still.
+        self.create_managed_timer(params.odom_timeout / 2.0, self.process_pending,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def reset_inputs(self):
+        """Forget the odometry and the scans received before this activation."""
+        self.poses = PoseBuffer(self.params.pose_history, self.params.max_pose_extrapolation)
         self.pending = deque()
         self.last_scan_stamp = None
-        self.grid_pub = self.create_publisher(OccupancyGrid, 'obstacle_grid', MAP_QOS)
-        self.memory_pub = self.create_publisher(OccupancyGrid, 'obstacle_memory', MAP_QOS)
-        self.cells_pub = self.create_publisher(PointCloud2, 'obstacle_cells', STAGE_QOS)
-        self.tracks_pub = self.create_publisher(PointCloud2, 'tracked_obstacles', STAGE_QOS)
-        self.markers_pub = self.create_publisher(MarkerArray, 'tracked_obstacles/markers',
-                                                 RELIABLE_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(LaserScan, 'scan', self.on_scan,
-                                 sensor_qos(self.values.sync_mode))
-        self.create_subscription(Odometry, 'odom', self.on_odom, sensor_qos(self.values.sync_mode))
-        # Steady clock: waiting for odometry must expire even when sim time stands still.
-        self.create_timer(self.values.odom_timeout / 2.0, self.process_pending,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_odom(self, msg):
         """Store the pose; odometry older than the newest is ignored (and reported)."""
@@ -264,10 +275,10 @@ class PerceptionNode(Node):
                         f'{newest})', stamp)
             return
         self.pending.append((stamp, msg, time.monotonic()))
-        if len(self.pending) > self.values.max_pending_scans:
+        if len(self.pending) > self.params.max_pending_scans:
             dropped = self.pending.popleft()[0]
             self.report(DiagnosticStatus.WARN, 'scan dropped: no pose before '
-                        f'{self.values.max_pending_scans} newer scans', dropped)
+                        f'{self.params.max_pending_scans} newer scans', dropped)
         self.process_pending()
 
     def process_pending(self):
@@ -277,7 +288,7 @@ class PerceptionNode(Node):
             lookup = self.poses.lookup(stamp, exact=self.exact)
             if lookup.pose is None:
                 waited = time.monotonic() - arrival
-                if lookup.status == NOT_YET and waited <= self.values.odom_timeout:
+                if lookup.status == NOT_YET and waited <= self.params.odom_timeout:
                     return      # wait for odometry at or after the scan stamp
                 reason = {TOO_OLD: 'older than the odometry history',
                           NO_EXACT_MATCH: 'no odometry with the same stamp (exact sync)',
@@ -298,7 +309,7 @@ class PerceptionNode(Node):
         except ValueError as error:
             self.report(DiagnosticStatus.ERROR, f'scan rejected: {error}', stamp)
             return
-        header = Header(stamp=msg.header.stamp, frame_id=self.values.frame_id)
+        header = Header(stamp=msg.header.stamp, frame_id=self.params.frame_id)
         # With memory off the outputs hold this scan only (the memory grid is then M_o).
         content = result.memory or result
         memory_grid = (result.memory.grid if result.memory is not None
@@ -331,7 +342,7 @@ class PerceptionNode(Node):
 
 def main(args=None):
     """Entry point of ``ros2 run dlgp_cbf_ros perception_node``."""
-    return run_node(lambda: PerceptionNode(), PARAMETERS, DESCRIPTION, args)
+    return run_node(PerceptionNode, PARAMETERS + MANAGED_PARAMETERS, DESCRIPTION, args)
 
 
 if __name__ == '__main__':
