@@ -5,6 +5,11 @@ a command arrives after that publication (or ``lockstep_timeout`` wall seconds p
 last command is reused and the event counted). ``realtime`` mode steps on a wall-clock timer
 with the newest command. The simulator's own timers run on the steady clock: a node with
 ``use_sim_time`` waiting for ``/clock`` that only it publishes would never start.
+
+A world's faults (:mod:`dlgp_cbf_ros.sim.faults`) are the core's; this node publishes the scans
+the core's scan channel releases (dropped ones never, delayed ones later with their capture
+stamp). A lockstep step that published no scan expects no answer (an exact-sync stack computes
+per scan) and is advanced at the next poll with the last command.
 """
 
 import array
@@ -27,6 +32,7 @@ from dlgp_cbf_ros.nodes.common import (declare_parameters, LATCHED_QOS, make_clo
                                        run_node, sec_to_stamp, SENSOR_PUB_QOS, stamp_to_sec,
                                        twist_type)
 from dlgp_cbf_ros.resources import world_path
+from dlgp_cbf_ros.sim.faults import Faults
 from dlgp_cbf_ros.sim.lidar import SIMULATED_INTENSITY
 from dlgp_cbf_ros.sim.simulator import Simulator
 from dlgp_cbf_ros.sim.world import load_world
@@ -58,8 +64,9 @@ PARAMETERS = (
               unit='m/s, rad/s'),
 )
 
-DESCRIPTION = ('sim_node: kinematic TurtleBot3 with a simulated VLP-16 or LDS-01 in a YAML world; '
-               'publishes clock, odom, scan, sim/state, sim/episode; consumes cmd_vel.')
+DESCRIPTION = ('sim_node: TurtleBot3 (kinematic, or pybullet physics) with a simulated VLP-16 or '
+               'LDS-01 in a YAML world, optional injected faults; publishes clock, odom, scan, '
+               'sim/state, sim/episode; consumes cmd_vel.')
 EPISODE_LEVELS = {'running': DiagnosticStatus.OK, 'goal_reached': DiagnosticStatus.OK,
                   'time_limit': DiagnosticStatus.WARN, 'collision': DiagnosticStatus.ERROR}
 # Lockstep housekeeping (startup check, command timeout) polls at this wall period [s]; steps
@@ -83,7 +90,10 @@ class SimNode(Node):
         self.counters = {'lockstep_timeouts': 0, 'rejected_commands': 0, 'stale_commands': 0}
         self._command = (0.0, 0.0)
         self._command_time = -math.inf
+        # Stamp of the newest scan published [s]: a stamped command older than it is stale.
+        self._answered_stamp = 0.0
         self._awaiting_command = False
+        self._scan_published = False
         self._started = False
         self._published_wall = None
         self._created_wall = time.monotonic()
@@ -111,7 +121,8 @@ class SimNode(Node):
         self._publish_episode()
         self.get_logger().info(
             f'world {self.world.name!r} ({self.world.source}), {self.params.mode} mode, '
-            f'step {self.sim.period:.3f} s, {self.world.sensor.type}, seed {self.params.seed}')
+            f'step {self.sim.period:.3f} s, {self.world.sensor.type}, seed {self.params.seed}'
+            + ('' if self.world.faults == Faults() else f', faults {self.world.faults}'))
 
     @property
     def episode(self):
@@ -139,6 +150,8 @@ class SimNode(Node):
         if not self._started:
             if self._stack_connected() or now - self._created_wall >= self.params.startup_timeout:
                 self._publish_step()
+        elif self._awaiting_command and not self._scan_published:
+            self._advance(self._command)    # no scan this step: nothing will answer it
         elif self._awaiting_command and now - self._published_wall >= self.params.lockstep_timeout:
             self.counters['lockstep_timeouts'] += 1
             self.get_logger().warning(
@@ -155,7 +168,7 @@ class SimNode(Node):
 
     def _on_command(self, msg):
         if self.params.stamped_cmd and stamp_to_sec(msg.header.stamp) > 0.0 and (
-                stamp_to_sec(msg.header.stamp) < self.sim.time - 1e-9):
+                stamp_to_sec(msg.header.stamp) < self._answered_stamp - 1e-9):
             # A command computed for an earlier step must not count as the answer to this one.
             self.counters['stale_commands'] += 1
             return
@@ -182,11 +195,16 @@ class SimNode(Node):
         self._clock_pub.publish(ClockMsg(clock=stamp))
         self._odom_pub.publish(self._odometry(stamp))
         started = time.perf_counter()
-        scan = self.sim.scan(with_points=self._points_pub is not None)
+        captured = self.sim.scan(with_points=self._points_pub is not None)
         self._scan_seconds += time.perf_counter() - started
-        self._scan_pub.publish(self._laser_scan(scan, stamp))
-        if self._points_pub is not None:
-            self._points_pub.publish(self._cloud(scan, stamp))
+        released = self.sim.scan_channel.transmit(captured, self.sim.time)
+        for scan in released:
+            scan_stamp = sec_to_stamp(scan.stamp)
+            self._scan_pub.publish(self._laser_scan(scan, scan_stamp))
+            if self._points_pub is not None:
+                self._points_pub.publish(self._cloud(scan, scan_stamp))
+            self._answered_stamp = scan.stamp
+        self._scan_published = bool(released)
         self._obstacles_pub.publish(self._markers(stamp))
         self._state_pub.publish(self._state())
         if self.finished:
@@ -199,9 +217,9 @@ class SimNode(Node):
     # --- messages ---------------------------------------------------------------------------
 
     def _odometry(self, stamp):
-        pose, velocity = self.sim.odometry(self.params.odom_position_noise,
-                                           self.params.odom_yaw_noise,
-                                           self.params.odom_velocity_noise)
+        noise = (self.params.odom_position_noise, self.params.odom_yaw_noise,
+                 self.params.odom_velocity_noise)
+        pose, velocity = self.sim.odometry(*noise)
         msg = Odometry()
         msg.header.stamp = stamp
         msg.header.frame_id = 'odom'
@@ -209,9 +227,8 @@ class SimNode(Node):
         msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
         msg.pose.pose.orientation = quaternion_from_yaw(pose[2])
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = velocity
-        position_var = self.params.odom_position_noise ** 2
-        yaw_var = self.params.odom_yaw_noise ** 2
-        velocity_var = self.params.odom_velocity_noise ** 2
+        position_var, yaw_var, velocity_var = (float(std) ** 2
+                                               for std in self.sim.odometry_noise(*noise))
         msg.pose.covariance = _diagonal6((position_var, position_var, 0.0, 0.0, 0.0, yaw_var))
         msg.twist.covariance = _diagonal6((velocity_var, 0.0, 0.0, 0.0, 0.0, velocity_var))
         return msg
@@ -272,7 +289,8 @@ class SimNode(Node):
                   'min_center_distance': self.sim.min_center_distance(),
                   'speed_toward_obstacle': self.sim.speed_toward_nearest_obstacle(),
                   'collided': self.sim.collided, 'episode': self.sim.episode.state,
-                  'step': self.sim.steps, **self.counters}
+                  'step': self.sim.steps, **self.counters,
+                  'dropped_scans': self.sim.scan_channel.dropped}
         if self.sim.contact is not None:
             values.update(_contact_values(self.sim.contact))
         return make_status('sim/state', EPISODE_LEVELS[self.sim.episode.state],
@@ -302,7 +320,8 @@ class SimNode(Node):
         status = make_status('sim_node', level, message, {
             'steps': self.sim.steps, 'sim_time': self.sim.time,
             'real_time_factor': self.sim.time / elapsed if elapsed > 0 else 0.0,
-            'scan_ms_mean': 1e3 * self._scan_seconds / steps, **self.counters})
+            'scan_ms_mean': 1e3 * self._scan_seconds / steps, **self.counters,
+            'dropped_scans': self.sim.scan_channel.dropped})
         status.hardware_id = 'pybullet'
         diagnostics = DiagnosticArray(status=[status])
         diagnostics.header.stamp = sec_to_stamp(self.sim.time)

@@ -1,11 +1,11 @@
 """TurtleBot3 models, speed/acceleration presets and deterministic unicycle integration.
 
-The robot is driven kinematically: the commanded twist is clipped to the speed limits, the
-actual twist follows it under the acceleration limits, and the pose is integrated exactly for
-each piecewise-constant twist. Driving wheel joints through the physics engine drifts with the
-caster's friction and depends on contact solver details; the kinematic model is bit-for-bit
-deterministic, which lockstep reproducibility needs, and it is what the paper's controllers
-assume (unicycle dynamics, eq. (dynamic)).
+By default the robot is driven kinematically (:class:`KinematicPlant`): the commanded twist is
+clipped to the speed limits, the actual twist follows it under the acceleration limits, and the
+pose is integrated exactly for each piecewise-constant twist. That is what the paper's
+controllers assume (unicycle dynamics, eq. (dynamic)) and it is exact and deterministic. A world
+can ask for a plant they do not model instead (``faults: {plant: physics}``,
+:class:`dlgp_cbf_ros.sim.bullet.PhysicsPlant`: wheel velocity motors in pybullet).
 """
 
 import math
@@ -85,7 +85,7 @@ class Limits:
                    preset['max_linear_accel'], preset['max_angular_accel'])
 
 
-def limit_twist(velocity, command, limits, dt):
+def limit_twist(velocity, command, limits, dt, time_constant=0.0):
     """Move the actual twist toward the command within one period of ``dt`` seconds.
 
     Parameters
@@ -97,11 +97,16 @@ def limit_twist(velocity, command, limits, dt):
     limits : Limits
     dt : float
         Period [s], > 0.
+    time_constant : float
+        First-order lag of the drive [s]: > 0 moves the twist by the fraction
+        ``1 - exp(-dt / time_constant)`` of its gap to the clipped command (the exact step
+        response of a first-order lag for a command held over ``dt``); 0: no lag.
 
     Returns
     -------
     tuple of float
-        New (v, w): each component changes by at most accel * dt toward the clipped command.
+        New (v, w): each component changes by at most accel * dt toward the clipped command
+        (toward the lagged target with ``time_constant``).
 
     Raises
     ------
@@ -112,11 +117,50 @@ def limit_twist(velocity, command, limits, dt):
         raise ValueError(f'non-finite twist (command={command}, velocity={velocity})')
     target_v = min(max(command[0], -limits.max_linear_speed), limits.max_linear_speed)
     target_w = min(max(command[1], -limits.max_angular_speed), limits.max_angular_speed)
+    if time_constant > 0.0:
+        fraction = -math.expm1(-dt / time_constant)
+        target_v = velocity[0] + (target_v - velocity[0]) * fraction
+        target_w = velocity[1] + (target_w - velocity[1]) * fraction
     dv = limits.max_linear_accel * dt
     dw = limits.max_angular_accel * dt
     v = velocity[0] + min(max(target_v - velocity[0], -dv), dv)
     w = velocity[1] + min(max(target_w - velocity[1], -dw), dw)
     return v, w
+
+
+class KinematicPlant:
+    """The unicycle the controllers assume: limited, optionally lagged twist, exact integration.
+
+    Parameters
+    ----------
+    pose : tuple of float
+        Start pose (x [m], y [m], yaw [rad]); the robot starts at rest.
+    limits : Limits
+    time_constant : float
+        First-order lag of the twist toward the command [s] (0: none; :func:`limit_twist`).
+
+    Attributes
+    ----------
+    pose : tuple of float
+        (x [m], y [m], yaw [rad]); may be set to move the robot (its twist is kept).
+    velocity : tuple of float
+        Actual (v [m/s], w [rad/s]).
+    """
+
+    def __init__(self, pose, limits, time_constant=0.0):
+        self.pose = tuple(float(c) for c in pose)
+        self.velocity = (0.0, 0.0)
+        self.limits = limits
+        self.time_constant = time_constant
+
+    def advance(self, command, dt):
+        """Hold the command (v [m/s], w [rad/s]) for ``dt`` seconds."""
+        self.velocity = limit_twist(self.velocity, command, self.limits, dt, self.time_constant)
+        self.pose = integrate_pose(self.pose, self.velocity, dt)
+
+    def stop(self):
+        """Stop dead where the robot is (after a collision)."""
+        self.velocity = (0.0, 0.0)
 
 
 def integrate_pose(pose, velocity, dt):

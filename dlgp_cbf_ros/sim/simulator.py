@@ -6,8 +6,13 @@ substep, the pose is integrated exactly, and collision and goal are checked afte
 so a fast robot cannot tunnel through a thin obstacle between scans and the event times are
 resolved to a substep. The first contact is recorded as a :class:`Contact` at the substep it is
 detected (the step-time samples can miss its depth: a moving obstacle may have left by the end of
-the step). Randomness (scan noise, odometry noise) comes from generators seeded by
+the step). Randomness (scan noise, odometry noise, dropped scans) comes from generators seeded by
 ``seed``: the same world, seed and command sequence give bit-identical results.
+
+The world's faults (:mod:`dlgp_cbf_ros.sim.faults`) act between the robot and the outside: the
+command is delayed and lagged on its way to the plant (kinematic or physics), the odometry drifts
+and is noisy, scans pass through :attr:`Simulator.scan_channel`. The ground truth (``pose``,
+``velocity``, collisions, clearance, contact) is the plant's own state and never sees a fault.
 """
 
 import math
@@ -15,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlgp_cbf_ros.sim.bullet import BulletScene
+from dlgp_cbf_ros.sim.bullet import BulletScene, PhysicsPlant
+from dlgp_cbf_ros.sim.faults import DelayLine, DriftingOdometry, ScanChannel
 from dlgp_cbf_ros.sim.lidar import cast_rays, LidarModel, make_scan
-from dlgp_cbf_ros.sim.robot import integrate_pose, limit_twist, Limits, MODELS, wrap_angle
+from dlgp_cbf_ros.sim.robot import KinematicPlant, Limits, MODELS, wrap_angle
 
 EPISODE_STATES = ('running', 'goal_reached', 'collision', 'time_limit')
 
@@ -77,13 +83,14 @@ class Contact:
 
 
 class Simulator:
-    """Kinematic TurtleBot3 in a world of moving primitive obstacles, with a simulated LiDAR.
+    """TurtleBot3 in a world of moving primitive obstacles, with a simulated LiDAR.
 
     Parameters
     ----------
     world : dlgp_cbf_ros.sim.world.World
+        Its ``faults`` choose the plant (kinematic unicycle or pybullet physics) and the faults.
     seed : int
-        Seeds the scan-noise and odometry-noise generators (independent streams).
+        Seeds the scan-noise, odometry-noise and scan-drop generators (independent streams).
     gui : bool
         Show the pybullet GUI; the default is the headless DIRECT client.
     max_substep : float
@@ -94,9 +101,10 @@ class Simulator:
     time : float
         Simulation time [s] (always a whole number of step periods).
     pose : tuple of float
-        (x [m], y [m], yaw [rad]) of ``base_footprint`` in ``odom``.
+        True (x [m], y [m], yaw [rad]) of ``base_footprint`` in ``odom``; setting it moves the
+        robot (benchmarks pose it along a path).
     velocity : tuple of float
-        Actual (v [m/s], w [rad/s]).
+        True (v [m/s], w [rad/s]).
     collided : bool
         The footprint has touched an obstacle.
     contact : Contact or None
@@ -104,27 +112,44 @@ class Simulator:
     episode : Episode
     steps : int
         Steps taken.
+    scan_channel : dlgp_cbf_ros.sim.faults.ScanChannel
+        Drops and delays scans on their way to the subscribers (the node publishes what its
+        ``transmit`` returns).
     """
 
     def __init__(self, world, seed=0, gui=False, max_substep=0.01):
         if not max_substep > 0.0:
             raise ValueError(f'max_substep must be > 0, got {max_substep}')
         self.world = world
+        faults = world.faults
         self.robot = MODELS[world.robot.model]
         self.limits = Limits.from_preset(world.robot.preset)
         self.lidar = LidarModel.from_spec(world.sensor)
         self.period = world.step_period
         self.substeps = max(int(math.ceil(self.period / max_substep - 1e-9)), 1)
-        scan_seed, odom_seed = np.random.SeedSequence(int(seed)).spawn(2)
+        scan_seed, odom_seed, drop_seed = np.random.SeedSequence(int(seed)).spawn(3)
         self._scan_rng = np.random.default_rng(scan_seed)
         self._odom_rng = np.random.default_rng(odom_seed)
+        self.scan_channel = ScanChannel(faults.scan_drop_probability, faults.scan_latency,
+                                        np.random.default_rng(drop_seed))
+        self._commands = DelayLine(faults.command_delay, (0.0, 0.0))
+        noise = faults.odom_noise
+        self._fault_noise_stds = np.array([noise.position, noise.yaw, noise.velocity])
         self.steps = 0
-        self.pose = tuple(float(c) for c in world.robot.start)
-        self.velocity = (0.0, 0.0)
         self.collided = False
         self.contact = None
         self.episode = Episode('running', 0.0, '')
-        self.scene = BulletScene(world, gui=gui)
+        physics = faults.plant == 'physics'
+        self.scene = BulletScene(world, gui=gui, dynamic_robot=physics)
+        if physics:
+            self._plant = PhysicsPlant(self.scene, self.robot, self.limits,
+                                       self.period / self.substeps, faults.motor_time_constant,
+                                       faults.wheel_torque_limit)
+        else:
+            self._plant = KinematicPlant(world.robot.start, self.limits,
+                                         faults.motor_time_constant)
+        self._drift = (DriftingOdometry(faults.odom_drift, self.pose)
+                       if faults.odom_drift.active else None)
         self.scene.update(0.0, self.pose)
         self._check_events(0.0)
 
@@ -133,8 +158,25 @@ class Simulator:
         """Simulation time [s]."""
         return self.steps * self.period
 
+    @property
+    def pose(self):
+        """True (x [m], y [m], yaw [rad]) of ``base_footprint`` in ``odom``."""
+        return self._plant.pose
+
+    @pose.setter
+    def pose(self, pose):
+        self._plant.pose = tuple(float(c) for c in pose)
+
+    @property
+    def velocity(self):
+        """True (v [m/s], w [rad/s])."""
+        return self._plant.velocity
+
     def step(self, v, w):
-        """Apply the command (v [m/s], w [rad/s]) for one step period.
+        """Apply the command (v [m/s], w [rad/s]) received now for one step period.
+
+        With ``command_latency`` / ``actuation_delay`` faults the command acts that much later
+        (from the first substep starting at or after it); until then the previous one does.
 
         Raises
         ------
@@ -148,13 +190,16 @@ class Simulator:
         if not self.episode.running:
             raise RuntimeError(f'episode ended ({self.episode.state}); no further steps')
         dt = self.period / self.substeps
+        self._commands.push(self.time, (v, w))
         for substep in range(1, self.substeps + 1):
-            self.velocity = limit_twist(self.velocity, (v, w), self.limits, dt)
-            self.pose = integrate_pose(self.pose, self.velocity, dt)
+            start = (self.steps + (substep - 1) / self.substeps) * self.period
+            self._plant.advance(self._commands.value_at(start), dt)
+            if self._drift is not None:
+                self._drift.advance(self.pose, dt)
             if not self._check_events((self.steps + substep / self.substeps) * self.period):
                 # The robot stops where the event happened; time still completes the step.
                 if self.collided:
-                    self.velocity = (0.0, 0.0)
+                    self._plant.stop()
                 break
         self.steps += 1
         if self.episode.running and self.time >= self.world.time_limit - 1e-9:
@@ -266,13 +311,36 @@ class Simulator:
         """
         return make_scan(self.lidar, self.cast(caster), self._scan_rng, self.time, with_points)
 
-    def odometry(self, position_std=0.0, yaw_std=0.0, velocity_std=0.0):
-        """Pose and body twist as wheel odometry would report them, with white Gaussian noise.
+    def odometry_noise(self, position_std=0.0, yaw_std=0.0, velocity_std=0.0):
+        """Return the standard deviations of the odometry noise: the caller's and the world's.
 
         Parameters
         ----------
         position_std, yaw_std, velocity_std : float
-            Noise standard deviations [m], [rad], [m/s and rad/s]; 0 gives ground truth.
+            The caller's noise [m], [rad], [m/s and rad/s], >= 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            (position [m], yaw [rad], velocity [m/s and rad/s]): independent noises, so the
+            variances of the caller's and of ``faults.odom_noise`` add.
+        """
+        stds = np.array([position_std, yaw_std, velocity_std], dtype=float)
+        if np.any(stds < 0.0) or not np.all(np.isfinite(stds)):
+            raise ValueError(f'noise standard deviations must be finite and >= 0, got {stds}')
+        return np.hypot(stds, self._fault_noise_stds)
+
+    def odometry(self, position_std=0.0, yaw_std=0.0, velocity_std=0.0):
+        """Pose and body twist as wheel odometry would report them, with white Gaussian noise.
+
+        The world's ``odom_drift`` (dead-reckoning error) and ``odom_noise`` apply; without
+        faults and with zero standard deviations this is the ground truth.
+
+        Parameters
+        ----------
+        position_std, yaw_std, velocity_std : float
+            Noise standard deviations [m], [rad], [m/s and rad/s] on top of the world's
+            (:meth:`odometry_noise`).
 
         Returns
         -------
@@ -281,13 +349,15 @@ class Simulator:
         velocity : tuple of float
             (v, w) in ``base_footprint``.
         """
-        stds = np.array([position_std, position_std, yaw_std, velocity_std, velocity_std])
-        if np.any(stds < 0.0) or not np.all(np.isfinite(stds)):
-            raise ValueError(f'noise standard deviations must be finite and >= 0, got {stds}')
+        position, yaw_noise, velocity = self.odometry_noise(position_std, yaw_std, velocity_std)
+        stds = np.array([position, position, yaw_noise, velocity, velocity])
         noise = self._odom_rng.normal(0.0, 1.0, 5) * stds
-        x, y, yaw = self.pose
+        if self._drift is None:
+            (x, y, yaw), (v, w) = self.pose, self.velocity
+        else:
+            (x, y, yaw), (v, w) = self._drift.pose, self._drift.twist(self.velocity)
         return ((x + noise[0], y + noise[1], wrap_angle(yaw + noise[2])),
-                (self.velocity[0] + noise[3], self.velocity[1] + noise[4]))
+                (v + noise[3], w + noise[4]))
 
     def close(self):
         """Release the pybullet client."""

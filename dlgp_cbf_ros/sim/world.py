@@ -4,8 +4,12 @@ A world is a YAML mapping (schema: docs/simulator.md). Loading validates every f
 unknown keys, raising ``ValueError`` that names the source file and the field. Obstacle motion is
 analytic (static, constant velocity, or a waypoint polyline at constant speed), so poses,
 velocities and ground-truth distances are available at any time without running the simulator.
+The optional ``faults`` section (:class:`dlgp_cbf_ros.sim.faults.Faults`) injects faults;
+:func:`parse_fault_assignments` and :func:`merge_faults` add faults given as ``key=value`` to a
+world mapping (for a launcher's command line).
 """
 
+import copy
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -14,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from dlgp_cbf_ros.sim.faults import Faults, OdomDrift, OdomNoise, PLANTS
 from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
 from dlgp_cbf_ros.validation import finite_array
 
@@ -25,6 +30,12 @@ SENSOR_DEFAULTS = {
     'lds01': {'horizontal_resolution_deg': 1.0, 'rate_hz': 5.0, 'noise_std': 0.01,
               'range_min': 0.12, 'range_max': 3.5},
 }
+# Upper bounds of the fault magnitudes: latencies, delays and time constants [s]; odometry noise
+# standard deviations [m, rad, m/s]; heading drift [rad/s]; wheel torque [N m].
+MAX_FAULT_TIME = 10.0
+MAX_ODOM_NOISE = 1.0
+MAX_YAW_DRIFT_RATE = 1.0
+MAX_WHEEL_TORQUE = 100.0
 # Flattening band in base_footprint z [m]: above the floor (with margin for range noise at
 # grazing rings) and below a door frame.
 DEFAULT_MIN_HEIGHT = 0.05
@@ -267,6 +278,8 @@ class World:
     time_limit : float
         Episode time limit [s].
     obstacles : tuple of Obstacle
+    faults : dlgp_cbf_ros.sim.faults.Faults
+        Injected faults (default: none).
     """
 
     name: str
@@ -277,6 +290,7 @@ class World:
     sensor: SensorSpec
     time_limit: float
     obstacles: tuple
+    faults: Faults = field(default_factory=Faults)
 
     @property
     def step_period(self):
@@ -351,7 +365,8 @@ def world_from_dict(data, source='<dict>'):
     """
     check = _Checker(source)
     data = check.mapping(data, 'world', required=('name', 'robot', 'goal'),
-                         optional=('goal_tolerance', 'sensor', 'time_limit', 'obstacles'))
+                         optional=('goal_tolerance', 'sensor', 'time_limit', 'obstacles',
+                                   'faults'))
     robot_data = check.mapping(data['robot'], 'robot', required=('model', 'preset', 'start'))
     model = check.choice(robot_data['model'], 'robot.model', tuple(MODELS))
     robot = RobotSpec(model=model,
@@ -368,7 +383,80 @@ def world_from_dict(data, source='<dict>'):
                  sensor=sensor,
                  time_limit=check.number(data.get('time_limit', 60.0), 'time_limit', low=0.0,
                                          strict=True),
-                 obstacles=obstacles)
+                 obstacles=obstacles,
+                 faults=_faults(check, data.get('faults', {})))
+
+
+def parse_fault_assignments(assignments):
+    """Turn ``key=value`` strings (a launcher's ``--faults``) into a faults mapping.
+
+    Parameters
+    ----------
+    assignments : iterable of str
+        ``scan_latency=0.2``, ``plant=physics``, ``odom_drift.distance_fraction=0.02`` (a dot
+        names a field of a nested section); values are read as YAML scalars.
+
+    Returns
+    -------
+    dict
+        Nested like the ``faults:`` section; validated only once merged into a world
+        (:func:`merge_faults`, then :func:`world_from_dict`).
+
+    Raises
+    ------
+    ValueError
+        If an assignment has no ``=``, an empty key or value, or more than one dot.
+    """
+    faults = {}
+    for assignment in assignments:
+        key, separator, text = assignment.partition('=')
+        path = key.strip().split('.')
+        if not separator or not text.strip() or len(path) > 2 or not all(path):
+            raise ValueError(f'fault {assignment!r}: expected key=value or section.key=value')
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            raise ValueError(f'fault {assignment!r}: value is not a YAML scalar') from error
+        if len(path) == 1:
+            faults[path[0]] = value
+        else:
+            section = faults.setdefault(path[0], {})
+            if not isinstance(section, dict):
+                raise ValueError(f'fault {assignment!r}: {path[0]} was given a value')
+            section[path[1]] = value
+    return faults
+
+
+def merge_faults(data, faults):
+    """Return a copy of the world mapping ``data`` with ``faults`` merged into its faults section.
+
+    Parameters
+    ----------
+    data : dict
+        A world mapping (as read from a world file; not modified).
+    faults : dict
+        Keys of the ``faults:`` section (e.g. from :func:`parse_fault_assignments`); a nested
+        section (``odom_noise``, ``odom_drift``) given as a mapping updates that section key by
+        key, anything else replaces the world's value.
+
+    Returns
+    -------
+    dict
+        The merged world mapping; :func:`world_from_dict` validates it (a mapping that is not a
+        world, or a faults section that is not a mapping, is its to reject).
+    """
+    merged = copy.deepcopy(data)
+    if not isinstance(merged, dict):
+        return merged
+    section = merged.setdefault('faults', {})
+    if not isinstance(section, dict):
+        return merged
+    for key, value in copy.deepcopy(faults).items():
+        if isinstance(value, dict) and isinstance(section.get(key), dict):
+            section[key].update(value)
+        else:
+            section[key] = value
+    return merged
 
 
 def _sensor(check, data, model):
@@ -401,6 +489,47 @@ def _sensor(check, data, model):
         check.fail('sensor.min_height', 'the height band [min_height, max_height] must contain '
                    f'mount_height ({spec.mount_height})')
     return spec
+
+
+def _faults(check, data):
+    data = check.mapping(data, 'faults', optional=(
+        'plant', 'scan_drop_probability', 'scan_latency', 'command_latency', 'actuation_delay',
+        'motor_time_constant', 'odom_noise', 'odom_drift', 'wheel_torque_limit'))
+    plant = check.choice(data.get('plant', 'kinematic'), 'faults.plant', PLANTS)
+    if 'wheel_torque_limit' in data and plant != 'physics':
+        check.fail('faults.wheel_torque_limit', 'only meaningful with plant: physics')
+
+    def duration(key):
+        return check.number(data.get(key, 0.0), f'faults.{key}', low=0.0, high=MAX_FAULT_TIME)
+    noise = check.mapping(data.get('odom_noise', {}), 'faults.odom_noise',
+                          optional=('position', 'yaw', 'velocity'))
+    drift = check.mapping(data.get('odom_drift', {}), 'faults.odom_drift',
+                          optional=('distance_fraction', 'direction', 'yaw_rate'))
+    defaults = Faults()
+    return Faults(
+        plant=plant,
+        scan_drop_probability=check.number(data.get('scan_drop_probability', 0.0),
+                                           'faults.scan_drop_probability', low=0.0, high=1.0),
+        scan_latency=duration('scan_latency'),
+        command_latency=duration('command_latency'),
+        actuation_delay=duration('actuation_delay'),
+        motor_time_constant=duration('motor_time_constant'),
+        odom_noise=OdomNoise(**{
+            key: check.number(noise.get(key, 0.0), f'faults.odom_noise.{key}', low=0.0,
+                              high=MAX_ODOM_NOISE)
+            for key in ('position', 'yaw', 'velocity')}),
+        odom_drift=OdomDrift(
+            distance_fraction=check.number(drift.get('distance_fraction', 0.0),
+                                           'faults.odom_drift.distance_fraction', low=0.0,
+                                           high=1.0),
+            direction=check.number(drift.get('direction', 0.0), 'faults.odom_drift.direction',
+                                   low=-math.pi, high=math.pi),
+            yaw_rate=check.number(drift.get('yaw_rate', 0.0), 'faults.odom_drift.yaw_rate',
+                                  low=-MAX_YAW_DRIFT_RATE, high=MAX_YAW_DRIFT_RATE)),
+        wheel_torque_limit=check.number(data.get('wheel_torque_limit',
+                                                 defaults.wheel_torque_limit),
+                                        'faults.wheel_torque_limit', low=0.0,
+                                        high=MAX_WHEEL_TORQUE, strict=True))
 
 
 def _obstacle(check, data, where, index):

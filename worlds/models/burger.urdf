@@ -2,8 +2,12 @@
 <!-- TurtleBot3 burger stand-in written for dlgp_cbf_ros from the published geometry:
      wheel radius 0.033 m, wheel separation 0.16 m, base collision box 0.14 x 0.14 x 0.143 m at
      x = -0.032, LDS-01 frame (base_scan) 0.182 m above the floor, and a VLP-16 puck on the top
-     plate (optical centre 0.23 m). The simulator moves the base kinematically;
-     this model is for the GUI and for pybullet's reference ray tests (rays ignore the robot). -->
+     plate (optical centre 0.23 m). By default the simulator moves the base
+     kinematically and this model is for the GUI and pybullet's reference ray tests (rays ignore
+     the robot). The physics plant (world faults: {plant: physics}) drives the two continuous
+     wheel joints with velocity motors: each wheel collides as a sphere of the wheel radius (one
+     contact point under the axle; Bullet's cylinder-plane contact jumps between rim points and
+     makes the speed jitter) with lateral friction 1.0, the caster as a frictionless sphere. -->
 <robot name="turtlebot3_burger">
   <material name="body"><color rgba="0.2 0.2 0.2 1"/></material>
   <material name="dark"><color rgba="0.15 0.15 0.15 1"/></material>
@@ -18,26 +22,29 @@
     <collision><origin xyz="-0.032 0 0.0715"/><geometry><box size="0.14 0.14 0.143"/></geometry></collision>
     <inertial><origin xyz="-0.032 0 0.0715"/><mass value="0.825"/><inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.005"/></inertial>
   </link>
-  <joint name="wheel_left_joint" type="fixed">
-    <parent link="base_link"/><child link="wheel_left_link"/><origin xyz="0 0.08 0.023" rpy="-1.5708 0 0"/>
+  <joint name="wheel_left_joint" type="continuous">
+    <parent link="base_link"/><child link="wheel_left_link"/><origin xyz="0 0.08 0.023" rpy="-1.5708 0 0"/><axis xyz="0 0 1"/>
   </joint>
   <link name="wheel_left_link">
+    <contact><lateral_friction value="1.0"/></contact>
     <visual><geometry><cylinder radius="0.033" length="0.018"/></geometry><material name="dark"/></visual>
-    <collision><geometry><cylinder radius="0.033" length="0.018"/></geometry></collision>
+    <collision><geometry><sphere radius="0.033"/></geometry></collision>
     <inertial><mass value="0.03"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
   </link>
-  <joint name="wheel_right_joint" type="fixed">
-    <parent link="base_link"/><child link="wheel_right_link"/><origin xyz="0 -0.08 0.023" rpy="-1.5708 0 0"/>
+  <joint name="wheel_right_joint" type="continuous">
+    <parent link="base_link"/><child link="wheel_right_link"/><origin xyz="0 -0.08 0.023" rpy="-1.5708 0 0"/><axis xyz="0 0 1"/>
   </joint>
   <link name="wheel_right_link">
+    <contact><lateral_friction value="1.0"/></contact>
     <visual><geometry><cylinder radius="0.033" length="0.018"/></geometry><material name="dark"/></visual>
-    <collision><geometry><cylinder radius="0.033" length="0.018"/></geometry></collision>
+    <collision><geometry><sphere radius="0.033"/></geometry></collision>
     <inertial><mass value="0.03"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
   </link>
   <joint name="caster_joint" type="fixed">
     <parent link="base_link"/><child link="caster_link"/><origin xyz="-0.081 0 -0.004"/>
   </joint>
   <link name="caster_link">
+    <contact><lateral_friction value="0.0"/></contact>
     <collision><geometry><sphere radius="0.006"/></geometry></collision>
     <inertial><mass value="0.005"/><inertia ixx="1e-7" ixy="0" ixz="0" iyy="1e-7" iyz="0" izz="1e-7"/></inertial>
   </link>
