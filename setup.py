@@ -27,6 +27,8 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
     ] + share_tree('config') + share_tree('worlds'),
     install_requires=['setuptools'],
+    # Optional engine of campaigns (--executor ray); the pin is requirements-ray.txt's.
+    extras_require={'ray': ['ray==2.58.0']},
     zip_safe=True,
     maintainer='dlgp_cbf_ros maintainers',
     maintainer_email='maintainers@dlgp-cbf-ros.org',
@@ -39,6 +41,7 @@ setup(
             'perception_node = dlgp_cbf_ros.nodes.perception_node:main',
             'barrier_node = dlgp_cbf_ros.nodes.barrier_node:main',
             'controller_node = dlgp_cbf_ros.nodes.controller_node:main',
+            'driver_node = dlgp_cbf_ros.nodes.driver_node:main',
             'launch_all = dlgp_cbf_ros.launch_all:main',
             'experiment = dlgp_cbf_ros.experiment:main',
             'campaign = dlgp_cbf_ros.campaign:main',

@@ -8,35 +8,48 @@ r"""Campaigns: every method on many worlds, in parallel, with a statistical summ
 generates worlds with :mod:`dlgp_cbf_ros.worldgen` and writes them as YAML under
 ``<out>/worlds/`` so every run can be repeated alone with ``launch_all``. Each run is one
 ``launch_all`` process with a ROS domain of its own; ``summary.md`` has a table over all worlds
-and one per family.
+and one per family, with paired comparisons of the methods (:mod:`dlgp_cbf_ros.campaign_stats`),
+and ``figures/`` the campaign's figures (:mod:`dlgp_cbf_ros.figures.campaign`).
 
-The pool is any ``concurrent.futures.Executor``: :func:`run_campaign` only calls ``submit`` and
-waits on the futures. A cluster engine replaces the local thread pool without other changes, e.g.
-Dask's ``distributed.Client(...).get_executor()``, or for Ray an executor whose ``submit`` wraps
-``ray.remote(run_job).remote(job)`` and returns ``ref.future()``; the workers then need this
-package and its venv installed.
+``--executor`` picks the engine (:mod:`dlgp_cbf_ros.engines`): a local thread pool, or a Dask or
+Ray cluster, started on this machine or joined with ``--address``::
+
+    python -m dlgp_cbf_ros.campaign --worlds random:N=100 --executor dask --workers 2
+    python -m dlgp_cbf_ros.campaign --worlds random:N=100 --executor dask \\
+        --address tcp://10.0.0.5:8786
+
+:func:`run_campaign` only calls ``submit`` on any ``concurrent.futures.Executor`` and waits on
+the futures. A job whose worker is lost is run once more; every run's ``metrics.json`` and the
+campaign's files are written atomically, so a campaign killed at any point resumes
+(``--resume``) from the runs it stored.
 """
 
 import argparse
-from concurrent.futures import as_completed, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, wait
+import ctypes
 from dataclasses import asdict, dataclass
 import json
-import math
 from pathlib import Path
-import re
+import shutil
+import signal
 import subprocess
 import sys
 
-import numpy as np
-from scipy import stats
-
+from dlgp_cbf_ros.atomic import write_atomic
+from dlgp_cbf_ros.campaign_stats import (campaign_statistics, format_statistics, mean_interval,
+                                         succeeded)
+from dlgp_cbf_ros.control.drivers import DRIVERS
 from dlgp_cbf_ros.control.planner import NOMINALS
-from dlgp_cbf_ros.launch_all import METHODS, PROFILES, run_name
+from dlgp_cbf_ros.engines import ENGINES, make_executor
+from dlgp_cbf_ros.launch_all import (BAG_DIR_NAME, BARRIER_OF_METHOD, merge_world_faults,
+                                     METHODS, PROFILES, run_name)
 from dlgp_cbf_ros.worldgen import FAMILIES
 
 RUN_TIMEOUT_S = 1800.0
-# Names of generated worlds: <family>_<seed>_<index> (dlgp_cbf_ros.worldgen).
-GENERATED_WORLD = re.compile(r'^(.+)_\d+_\d{3,}$')
+# --bag: which runs keep the rosbag2 of every topic (launch_all --bag) in <run>/bag.
+BAG_POLICIES = ('none', 'failed', 'all')
+PR_SET_PDEATHSIG = 1  # prctl option (Linux): signal a process gets when its parent dies
+_PRCTL = getattr(ctypes.CDLL(None, use_errno=True), 'prctl', None)
 
 
 @dataclass(frozen=True)
@@ -50,6 +63,9 @@ class Job:
     nominal: str = 'goal'
     profile: str = 'default'
     params: tuple = ()
+    bag: str = 'none'  # one of BAG_POLICIES: which runs keep a rosbag2 in <out>/bag
+    faults: tuple = ()  # launch_all --faults assignments, key=value
+    driver: str = None  # launch_all --driver (None: the nominal drives)
 
 
 def expand_worlds(specs, out_dir):
@@ -82,11 +98,32 @@ def expand_worlds(specs, out_dir):
     return paths
 
 
+class RunKilled(Exception):
+    """A run's ``launch_all`` process was killed by a signal instead of ending by itself."""
+
+
+def _die_with_parent():
+    """In a new ``launch_all`` process: be killed when the process that started it dies.
+
+    Without it, a killed campaign or cluster worker would leave its runs going on, writing into
+    the directories that the resumed campaign or the retried job runs again.
+    """
+    _PRCTL(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
 def run_job(job, resume=False):
     """Run one episode with ``launch_all`` and return its metrics (or the failure).
 
     With ``resume``, a run whose ``metrics.json`` already exists in ``job.out`` is not run again
     (lockstep runs are deterministic, so the stored result is the one a rerun would give).
+    The ``launch_all`` process dies with the one calling this (Linux). ``job.bag`` ``failed``
+    or ``all`` records the run's bag (``launch_all --bag``, in ``<job.out>/bag``); with
+    ``failed`` the bag of a run that reached the goal without a collision is deleted.
+
+    Raises
+    ------
+    RunKilled
+        When ``launch_all`` was killed by a signal: like a lost worker, the run did not end.
     """
     stored = Path(job.out) / 'metrics.json'
     if resume and stored.is_file():
@@ -95,14 +132,22 @@ def run_job(job, resume=False):
                '--method', job.method, '--nominal', job.nominal, '--profile', job.profile,
                *[argument for path in job.params for argument in ('--params', path)],
                '--seed', str(job.seed),
-               '--out', job.out, '--quiet', '--no-figures']
+               '--out', job.out, '--quiet', '--no-figures',
+               *(['--bag'] if job.bag != 'none' else []),
+               *(['--faults', *job.faults] if job.faults else []),
+               *(['--driver', job.driver] if job.driver else [])]
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+        result = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
+                                preexec_fn=_die_with_parent if _PRCTL else None)
     except subprocess.TimeoutExpired:
         return {'job': asdict(job), 'error': f'timed out after {RUN_TIMEOUT_S:.0f} s'}
+    if result.returncode < 0:
+        raise RunKilled(f'launch_all killed by {signal.Signals(-result.returncode).name}')
     if result.returncode != 0:
         return {'job': asdict(job), 'error': result.stderr.strip().splitlines()[-1:]}
     metrics = json.loads((Path(job.out) / 'metrics.json').read_text())
+    if job.bag == 'failed' and succeeded(metrics):
+        shutil.rmtree(Path(job.out) / BAG_DIR_NAME, ignore_errors=True)
     return {'job': asdict(job), 'metrics': metrics}
 
 
@@ -132,108 +177,43 @@ def describe_outcome(metrics):
 
 
 def run_campaign(jobs, executor, report=print, resume=False):
-    """Submit every job to ``executor`` and collect the results as they complete."""
-    futures = [executor.submit(run_job, job, resume) for job in jobs]
-    results = []
-    for done, future in enumerate(as_completed(futures), start=1):
-        result = future.result()
-        results.append(result)
-        job = result['job']
-        outcome = (describe_outcome(result['metrics']) if 'metrics' in result
-                   else f'FAILED: {result["error"]}')
-        report(f'{progress_bar(done, len(jobs))} {Path(job["world"]).stem} {job["method"]}: '
-               f'{outcome}')
-    return results
+    """Submit every job to ``executor``, report each as it completes; return results in job order.
 
-
-def mean_interval(values, confidence=0.95):
-    """Mean and two-sided Student-t confidence interval; (None, None, None) when empty."""
-    values = np.asarray([v for v in values if v is not None], dtype=float)
-    if len(values) == 0:
-        return None, None, None
-    mean = float(values.mean())
-    if len(values) == 1:
-        return mean, None, None
-    half = float(stats.t.ppf(0.5 + confidence / 2, len(values) - 1)
-                 * values.std(ddof=1) / math.sqrt(len(values)))
-    return mean, mean - half, mean + half
-
-
-def summarise(results, methods):
-    """Per-method outcome rates, collision accounting and clearance/arrival statistics.
-
-    ``at_fault_collisions`` / ``not_at_fault_collisions`` count the collided runs by the fault
-    rule of :mod:`dlgp_cbf_ros.metrics` (a run stored without a contact record counts in
-    neither); ``time_limit_rate`` is the share of runs that neither reached nor collided;
-    ``max_speed_toward_obstacle_in_unsafe_set`` is the largest over the runs [m/s].
+    A job whose future raises instead of returning a result was lost, as when its worker process
+    died (Dask ``KilledWorker``, Ray ``WorkerCrashedError``) or its ``launch_all`` process was
+    killed (:class:`RunKilled`). It is submitted once more, and its result carries ``retried``
+    (the first loss, e.g. ``run lost (KilledWorker: ...)``); lost a second time, the run is
+    recorded with that ``error``.
     """
-    summary = {}
-    for method in methods:
-        runs = [r for r in results if r['job']['method'] == method]
-        ok = [r['metrics'] for r in runs if 'metrics' in r]
-        reached = [m for m in ok if m['reached_goal'] and not m['collided']]
-        timed_out = [m for m in ok if not m['reached_goal'] and not m['collided']]
-        speeds = [m.get('max_speed_toward_obstacle_in_unsafe_set') for m in ok]
-        speeds = [v for v in speeds if v is not None]
-        summary[method] = {
-            'runs': len(runs),
-            'failed_runs': len(runs) - len(ok),
-            'success_rate': len(reached) / len(runs) if runs else None,
-            'collision_rate': sum(m['collided'] for m in ok) / len(runs) if runs else None,
-            'at_fault_collisions': sum(m.get('at_fault_collision') is True for m in ok),
-            'not_at_fault_collisions': sum(m.get('not_at_fault_collision') is True for m in ok),
-            'time_limit_rate': len(timed_out) / len(runs) if runs else None,
-            'unsafe_belief_fraction': mean_interval(
-                [m.get('unsafe_belief_fraction') for m in ok]),
-            'max_speed_toward_obstacle_in_unsafe_set': max(speeds) if speeds else None,
-            'min_clearance_m': mean_interval([m['min_clearance_m'] for m in ok]),
-            'arrival_time_s': mean_interval([m['arrival_time_s'] for m in reached]),
-        }
-    return summary
-
-
-def world_family(world):
-    """Return a world file's family: clutter for a generated clutter_0_017.yaml, else the stem."""
-    match = GENERATED_WORLD.match(Path(world).stem)
-    return match.group(1) if match else Path(world).stem
-
-
-def summarise_by_family(results, methods):
-    """{family: :func:`summarise` of that family's runs}, families in order of appearance."""
-    families = {}
-    for result in results:
-        families.setdefault(world_family(result['job']['world']), []).append(result)
-    return {family: summarise(runs, methods) for family, runs in families.items()}
-
-
-def format_summary(summary):
-    """Markdown table of :func:`summarise`'s result."""
-    def interval(triple, digits, scale=1.0):
-        mean, low, high = triple
-        if mean is None:
-            return '-'
-        if low is None:
-            return f'{scale * mean:.{digits}f}'
-        return f'{scale * mean:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]'
-
-    def rate(value):
-        return '-' if value is None else f'{value:.0%}'
-
-    lines = ['| method | runs | success | collision | at fault | not at fault | time limit | '
-             'unsafe belief (% of steps), mean [95 % CI] | '
-             'max. speed toward obstacle at h < 0 (m/s) | '
-             'min. clearance (m), mean [95 % CI] | arrival (s), mean [95 % CI] |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
-    for method, row in summary.items():
-        top_speed = row['max_speed_toward_obstacle_in_unsafe_set']
-        speed = '-' if top_speed is None else f'{top_speed:.2f}'
-        lines.append(f'| {method} | {row["runs"]} | {rate(row["success_rate"])} | '
-                     f'{rate(row["collision_rate"])} | {row["at_fault_collisions"]} | '
-                     f'{row["not_at_fault_collisions"]} | {rate(row["time_limit_rate"])} | '
-                     f'{interval(row["unsafe_belief_fraction"], 1, 100.0)} | {speed} | '
-                     f'{interval(row["min_clearance_m"], 3)} | '
-                     f'{interval(row["arrival_time_s"], 1)} |')
-    return '\n'.join(lines)
+    first_loss = {}
+    pending = {executor.submit(run_job, job, resume): index for index, job in enumerate(jobs)}
+    results = [None] * len(jobs)
+    done = 0
+    while pending:
+        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in finished:
+            index = pending.pop(future)
+            job = jobs[index]
+            try:
+                result = future.result()
+            except Exception as error:
+                loss = f'run lost ({type(error).__name__}: {" ".join(str(error).split())})'
+                if index not in first_loss:
+                    first_loss[index] = loss
+                    report(f'{progress_bar(done, len(jobs))} {Path(job.world).stem} '
+                           f'{job.method}: {loss}, running it again')
+                    pending[executor.submit(run_job, job, resume)] = index
+                    continue
+                result = {'job': asdict(job), 'error': f'{loss} twice'}
+            if index in first_loss:
+                result['retried'] = first_loss[index]
+            results[index] = result
+            done += 1
+            outcome = (describe_outcome(result['metrics']) if 'metrics' in result
+                       else f'FAILED: {result["error"]}')
+            report(f'{progress_bar(done, len(jobs))} {Path(result["job"]["world"]).stem} '
+                   f'{result["job"]["method"]}: {outcome}')
+    return results
 
 
 def parse_args(argv):
@@ -252,17 +232,52 @@ def parse_args(argv):
                         help='configuration profile of every run (launch_all --profile)')
     parser.add_argument('--params', type=Path, action='append', default=[],
                         help='extra ROS parameter YAML for every run (launch_all --params)')
-    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--workers', type=int, default=2,
+                        help='runs at once: threads (local) or the worker processes of the '
+                             'cluster started on this machine (dask, ray)')
+    parser.add_argument('--executor', default='local', choices=ENGINES,
+                        help='engine (dlgp_cbf_ros.engines): a local thread pool, or a Dask or '
+                             'Ray cluster, started on this machine unless --address is given')
+    parser.add_argument('--address', default=None,
+                        help='cluster to join instead: a Dask scheduler (tcp://host:8786) or a '
+                             'Ray cluster (ray://host:10001, host:6379); its workers need this '
+                             'package, its venv and the --out and world paths')
     parser.add_argument('--out', type=Path, default=Path('results/campaign'))
     parser.add_argument('--resume', action='store_true',
                         help='reuse the runs of an interrupted campaign in the same --out')
+    parser.add_argument('--bag', default='none', choices=BAG_POLICIES,
+                        help='record every run into a rosbag2 (launch_all --bag, in '
+                             'runs/<world>/<method>/bag) and keep the bags of all runs or of '
+                             'the failed ones only (not reaching the goal without a collision, '
+                             'or crashed); default none')
+    parser.add_argument('--faults', nargs='+', default=[], metavar='KEY=VALUE',
+                        help='simulator faults of every run (launch_all --faults, '
+                             'docs/faults.md); runs go to runs/<world>/<method>_faults_...')
+    parser.add_argument('--driver', default=None, choices=DRIVERS,
+                        help='every run in filter mode behind a scripted reckless driver '
+                             '(launch_all --driver); --methods all then means the CBF methods')
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error('--workers must be at least 1')
+    if args.address is not None and args.executor == 'local':
+        parser.error('--address needs --executor dask or ray')
     for extra in args.params:
         if not extra.is_file():
             parser.error(f'parameter file not found: {extra}')
-    args.methods = list(METHODS) if 'all' in args.methods else args.methods
+    if 'all' in args.methods:
+        # With a driver: every method that has a filter mode.
+        args.methods = [method for method in METHODS
+                        if args.driver is None or BARRIER_OF_METHOD[method] is not None]
+    if args.driver is not None:
+        if any(BARRIER_OF_METHOD[method] is None for method in args.methods):
+            parser.error('--driver needs CBF methods (filter mode): mpc_dcbf has none')
+        if args.nominal != 'goal':
+            parser.error(f'--driver replaces the nominal: not with --nominal {args.nominal}')
+    from dlgp_cbf_ros.sim.world import parse_fault_assignments
+    try:
+        args.fault_mapping = parse_fault_assignments(args.faults)
+    except ValueError as error:
+        parser.error(str(error))
     return args
 
 
@@ -271,16 +286,30 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         worlds = expand_worlds(args.worlds, args.out)
+        for world in worlds if args.faults else ():
+            merge_world_faults(world, args.fault_mapping)
     except ValueError as error:
         print(f'campaign: error: {error}', file=sys.stderr)
         return 2
-    jobs = [Job(str(world), method, args.seed,
-                str(args.out / 'runs' / world.stem / run_name(method, args.nominal)),
-                args.nominal, args.profile, tuple(str(p.resolve()) for p in args.params))
+    # Absolute paths: cluster workers need not share the campaign's working directory.
+    jobs = [Job(str(world.resolve()), method, args.seed,
+                str((args.out / 'runs' / world.stem
+                     / run_name(method, args.nominal, args.driver, args.faults)).resolve()),
+                args.nominal, args.profile, tuple(str(p.resolve()) for p in args.params),
+                args.bag, faults=tuple(args.faults), driver=args.driver)
             for world in worlds for method in args.methods]
-    print(f'{len(jobs)} runs ({len(worlds)} worlds x {len(args.methods)} methods) on '
-          f'{args.workers} workers', flush=True)
-    executor = ThreadPoolExecutor(max_workers=args.workers)
+    try:
+        executor = make_executor(args.executor, args.workers, args.address)
+    except ImportError as error:
+        print(f'campaign: error: --executor {args.executor} needs {error.name} '
+              '(Ray: pip install -r requirements-ray.txt)', file=sys.stderr)
+        return 2
+    except OSError as error:  # the cluster at --address cannot be reached
+        print(f'campaign: error: cannot join {args.address}: {error}', file=sys.stderr)
+        return 2
+    where = f'the cluster at {args.address}' if args.address else f'{args.workers} workers'
+    print(f'{len(jobs)} runs ({len(worlds)} worlds x {len(args.methods)} methods) on {where} '
+          f'({args.executor})', flush=True)
     try:
         results = run_campaign(jobs, executor, report=lambda line: print(line, flush=True),
                                resume=args.resume)
@@ -290,29 +319,74 @@ def main(argv=None):
         print('campaign: interrupted', file=sys.stderr)
         return 130
     executor.shutdown()
-    summary = summarise(results, args.methods)
-    families = summarise_by_family(results, args.methods)
-    args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / 'runs.jsonl', 'w') as handle:
-        for result in results:
-            handle.write(json.dumps(result) + '\n')
-    (args.out / 'summary.json').write_text(json.dumps(
-        {'nominal': args.nominal, 'profile': args.profile,
-         'params': [str(path) for path in args.params], 'all': summary,
-         'families': families}, indent=2) + '\n')
-    extras = ''.join(f', `--params {path}`' for path in args.params)
-    sections = [f'Nominal `{args.nominal}`, profile `{args.profile}`, seed {args.seed}'
-                f'{extras}.', '',
-                '### All worlds', '', format_summary(summary)]
-    if len(families) > 1:
-        for family, family_summary in families.items():
-            sections += ['', f'### {family}', '', format_summary(family_summary)]
-    table = '\n'.join(sections)
-    (args.out / 'summary.md').write_text(table + '\n')
+    table = write_summaries(args, results)
+    from dlgp_cbf_ros.figures.campaign import draw_campaign_figures
+    figures = draw_campaign_figures(results, args.methods, args.out / 'figures')
     print()
     print(table)
+    print('\nfigures: ' + ', '.join(str(path) for path in figures))
     return 0 if all('metrics' in r for r in results) else 1
 
 
+def passthrough_statistics(results, methods):
+    """Per method, (mean, low, high) over its runs of ``filter_passthrough_fraction``.
+
+    The share of a run's steps whose command the filter passed unchanged (metrics.py);
+    :func:`dlgp_cbf_ros.campaign_stats.mean_interval` over the runs that have it.
+    """
+    return {method: mean_interval([r['metrics'].get('filter_passthrough_fraction')
+                                   for r in results
+                                   if r['job']['method'] == method and 'metrics' in r])
+            for method in methods}
+
+
+def format_passthrough(passthrough, driver):
+    """``summary.md`` section for :func:`passthrough_statistics`' result."""
+    lines = [f'### Filter pass-through behind the `{driver}` driver', '',
+             'Share of the steps whose command the filter passed unchanged '
+             '(|u_out - u_in| < 1e-6 m/s), mean over the runs [95 % CI]:', '',
+             '| method | pass-through (% of steps), mean [95 % CI] |', '|---|---|']
+    for method, (mean, low, high) in passthrough.items():
+        value = ('-' if mean is None else f'{100 * mean:.1f}' if low is None
+                 else f'{100 * mean:.1f} [{100 * low:.1f}, {100 * high:.1f}]')
+        lines.append(f'| {method} | {value} |')
+    return '\n'.join(lines)
+
+
+def write_summaries(args, results):
+    """Write ``runs.jsonl``, ``summary.json`` and ``summary.md`` atomically; return the latter.
+
+    ``summary.json`` holds the campaign's nominal, profile, parameter files, driver and faults
+    (the mapping of ``--faults``), :func:`dlgp_cbf_ros.campaign_stats.campaign_statistics`
+    and, with a driver, ``filter_passthrough_fraction`` (:func:`passthrough_statistics`).
+    """
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_atomic(args.out / 'runs.jsonl', ''.join(json.dumps(r) + '\n' for r in results))
+    statistics = campaign_statistics(results, args.methods)
+    passthrough = (passthrough_statistics(results, args.methods) if args.driver is not None
+                   else None)
+    write_atomic(args.out / 'summary.json', json.dumps(
+        {'nominal': args.nominal, 'profile': args.profile,
+         'params': [str(path) for path in args.params], 'driver': args.driver,
+         'faults': args.fault_mapping, **statistics,
+         **({} if passthrough is None else {'filter_passthrough_fraction': passthrough})},
+        indent=2) + '\n')
+    extras = ''.join(f', `--params {path}`' for path in args.params)
+    if args.driver is not None:
+        extras += f', driver `{args.driver}`'
+    if args.faults:
+        extras += ', faults ' + ' '.join(f'`{fault}`' for fault in args.faults)
+    sections = [f'Nominal `{args.nominal}`, profile `{args.profile}`, seed {args.seed}'
+                f'{extras}.', '', format_statistics(statistics)]
+    if passthrough is not None:
+        sections += ['', format_passthrough(passthrough, args.driver)]
+    table = '\n'.join(sections)
+    write_atomic(args.out / 'summary.md', table + '\n')
+    return table
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    # Run the module under its own name, not as __main__: cluster workers unpickle run_job and
+    # Job by reference to dlgp_cbf_ros.campaign, which they import.
+    from dlgp_cbf_ros.campaign import main as campaign_main
+    sys.exit(campaign_main())

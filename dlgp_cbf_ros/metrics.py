@@ -34,6 +34,10 @@ in the ``contact_*`` columns):
   the centre to the closest outline point of the obstacle nearest to the centre. The obstacle's
   own motion is not included, so it measures what the robot itself does while its barrier says
   unsafe. Floored at 0 (moving away or standing still counts as 0); None if no step has h < 0.
+- filter pass-through fraction: among the steps with a controller status, the share whose
+  certified leading-point velocity equals the nominal one (filter mode: ``cmd_vel_in``) within
+  :data:`PASSTHROUGH_TOLERANCE`, i.e. ``deviation`` = |u_out - u_in| < 1e-6 m/s; a stopped step
+  (no deviation) counts as changed. None when no step has a deviation (MPC-DCBF).
 """
 
 import csv
@@ -43,6 +47,7 @@ import numpy as np
 
 AT_FAULT_APPROACH_SPEED = 0.05  # [m/s]
 UNSAFE_BELIEF_CLEARANCE = 0.5  # [m]
+PASSTHROUGH_TOLERANCE = 1e-6  # [m/s]
 
 # The simulator's first contact (keys of sim/state from the contact step on; units as Contact).
 CONTACT_COLUMNS = (
@@ -51,7 +56,8 @@ CONTACT_COLUMNS = (
     'contact_robot_y', 'contact_robot_vx', 'contact_robot_vy', 'contact_approach_speed')
 # One row per control step; the CSV columns in this order.
 TRAJECTORY_COLUMNS = (
-    'time', 'x', 'y', 'yaw', 'v', 'w', 'cmd_v', 'cmd_w', 'h', 'dh_dt', 'slack', 'status',
+    'time', 'x', 'y', 'yaw', 'v', 'w', 'cmd_v', 'cmd_w', 'h', 'dh_dt', 'slack', 'deviation',
+    'status',
     'min_clearance', 'min_center_distance', 'collided', 'step_compute_ms',
     'speed_toward_obstacle') + CONTACT_COLUMNS
 TEXT_COLUMNS = ('status', 'contact_obstacle')
@@ -61,8 +67,8 @@ METRIC_KEYS = (
     'not_at_fault_collision', 'contact_obstacle', 'contact_time_s', 'contact_approach_speed_m_s',
     'contact_obstacle_speed_m_s', 'arrival_time_s', 'min_clearance_m', 'min_center_distance_m',
     'unsafe_belief_fraction', 'max_speed_toward_obstacle_in_unsafe_set',
-    'linear_velocity_variance', 'angular_velocity_variance', 'path_length_m',
-    'mean_step_compute_ms', 'sim_time_s', 'wall_time_s')
+    'filter_passthrough_fraction', 'linear_velocity_variance', 'angular_velocity_variance',
+    'path_length_m', 'mean_step_compute_ms', 'sim_time_s', 'wall_time_s')
 
 
 def _column(rows, key):
@@ -128,6 +134,28 @@ def max_speed_toward_obstacle_in_unsafe_set(h, speed_toward):
     """
     speeds = speed_toward[(h < 0.0) & np.isfinite(speed_toward)]
     return max(float(speeds.max()), 0.0) if speeds.size else None
+
+
+def filter_passthrough_fraction(deviation, commanded):
+    """Share of the commanded steps whose command the filter passed unchanged.
+
+    Parameters
+    ----------
+    deviation : numpy.ndarray, shape (K,)
+        |u_out - u_in| of each step's command [m/s] (NaN where none: stopped, MPC-DCBF, or
+        no command recorded).
+    commanded : numpy.ndarray of bool, shape (K,)
+        Whether the step has a controller status.
+
+    Returns
+    -------
+    float or None
+        None when no step has a finite deviation.
+    """
+    if not np.isfinite(deviation).any():
+        return None
+    passed = np.isfinite(deviation) & (deviation < PASSTHROUGH_TOLERANCE)
+    return float(np.count_nonzero(passed & commanded) / np.count_nonzero(commanded))
 
 
 def _collision_accounting(contact, collided):
@@ -202,6 +230,9 @@ def compute_metrics(rows, episode, world, method, seed, wall_time_s, episode_tim
         'unsafe_belief_fraction': unsafe_belief_fraction(h, clearance),
         'max_speed_toward_obstacle_in_unsafe_set': max_speed_toward_obstacle_in_unsafe_set(
             h, _column(rows, 'speed_toward_obstacle')),
+        'filter_passthrough_fraction': filter_passthrough_fraction(
+            _column(rows, 'deviation'), np.array([row.get('status') is not None
+                                                  for row in rows])),
         'linear_velocity_variance': float(np.nanvar(_column(rows, 'v'))),
         'angular_velocity_variance': float(np.nanvar(_column(rows, 'w'))),
         'path_length_m': float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))),

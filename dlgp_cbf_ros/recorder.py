@@ -1,26 +1,44 @@
-"""Node that records one simulated episode into trajectory rows for the metrics and figures.
+"""Nodes that record one simulated episode: trajectory rows, and optionally a rosbag2.
 
-One row per simulator step (``sim/state``), completed by the controller's status for the command
-computed at that step (``controller/status``) and by the step's compute time: the wall time from
-the step's odometry arriving here to the command for it arriving here. The simulator's first
-contact (``contact_*`` keys of ``sim/state``, sent from the contact step on) goes into the
-``contact_*`` columns of those rows.
+:class:`EpisodeRecorder` makes one row per simulator step (``sim/state``), completed by the
+controller's status for the command computed at that step (``controller/status``) and by the
+step's compute time: the wall time from the step's odometry arriving here to the command for it
+arriving here. The simulator's first contact (``contact_*`` keys of ``sim/state``, sent from the
+contact step on) goes into the ``contact_*`` columns of those rows.
+
+:class:`BagRecorder` subscribes to the stack's topics with ``raw=True`` and hands the CDR bytes
+to a :class:`dlgp_cbf_ros.bag.BagWriter`, which writes the bag on a thread of its own.
 """
 
+from functools import partial
+import importlib
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from dlgp_cbf_ros.bag import offered_qos
 from dlgp_cbf_ros.metrics import CONTACT_COLUMNS, TEXT_COLUMNS
-from dlgp_cbf_ros.nodes.common import (LATCHED_QOS, RELIABLE_QOS, SENSOR_SUB_QOS, read_status)
+from dlgp_cbf_ros.nodes.messages import read_status
+from dlgp_cbf_ros.nodes.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_SUB_QOS
 
 STATE_FIELDS = ('time', 'x', 'y', 'yaw', 'v', 'w', 'min_clearance', 'min_center_distance',
                 'collided', 'speed_toward_obstacle') + CONTACT_COLUMNS
-STATUS_FIELDS = {'h': 'h', 'dh_dt': 'dh_dt', 'slack': 'slack', 'v': 'cmd_v', 'w': 'cmd_w'}
+STATUS_FIELDS = {'h': 'h', 'dh_dt': 'dh_dt', 'slack': 'slack', 'deviation': 'deviation',
+                 'v': 'cmd_v', 'w': 'cmd_w'}
 PROGRESS_PERIOD_S = 5.0
+BAG_NODE_NAME = 'bag_recorder'
+# Reliable (every publisher of the stack is), deep enough that no message waiting to be taken
+# is overwritten; transient local for latched topics, volatile for the others (a
+# transient-local reader does not match a volatile writer).
+BAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     history=HistoryPolicy.KEEP_LAST)
+BAG_LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             history=HistoryPolicy.KEEP_LAST,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _number(text):
@@ -72,7 +90,7 @@ class EpisodeRecorder(Node):
         row = {key: (values.get(key) if key in TEXT_COLUMNS else _number(values.get(key)))
                for key in STATE_FIELDS}
         row.update({'cmd_v': None, 'cmd_w': None, 'h': None, 'dh_dt': None, 'slack': None,
-                    'status': None, 'step_compute_ms': None})
+                    'deviation': None, 'status': None, 'step_compute_ms': None})
         self.lockstep_timeouts = int(_number(values.get('lockstep_timeouts')) or 0)
         self.rows.append(row)
         self.state_wall_times.append(time.monotonic())
@@ -111,3 +129,57 @@ class EpisodeRecorder(Node):
         row = self._pending_row('step_compute_ms')
         if row is not None and self._odom_arrival is not None:
             row['step_compute_ms'] = (time.monotonic() - self._odom_arrival) * 1e3
+
+
+def message_class(msgtype):
+    """Python class of a ROS 2 type name such as ``'nav_msgs/msg/Odometry'``."""
+    package, interface, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{interface}'), name)
+
+
+class BagRecorder(Node):
+    """Record the serialized messages of the writer's topics into its bag.
+
+    Each message's bytes and DDS source timestamp go to
+    :meth:`dlgp_cbf_ros.bag.BagWriter.put` (which counts them in ``writer.queued``); with the
+    first message of a topic the node also reads its publishers' QoS from the ROS graph for
+    the bag's ``offered_qos_profiles``. Messages are taken either by an executor spinning the
+    node (a subscription callback per message) or, cheaper, by :meth:`take_waiting` called in
+    a loop of the caller's own, without an executor.
+
+    Parameters
+    ----------
+    writer : dlgp_cbf_ros.bag.BagWriter
+        Open writer; every one of its topics is subscribed.
+    """
+
+    def __init__(self, writer, **node_kwargs):
+        super().__init__(BAG_NODE_NAME, **node_kwargs)
+        self.writer = writer
+        self._bag_subscriptions = [
+            (topic.name, self.create_subscription(
+                message_class(topic.msgtype), topic.name, partial(self._on_message, topic.name),
+                BAG_LATCHED_QOS if topic.latched else BAG_QOS, raw=True))
+            for topic in writer.topics.values()]
+
+    def take_waiting(self):
+        """Take and record every message waiting in the subscriptions; return how many.
+
+        One executor round costs far more than a take, so a recording loop that only records
+        (no callback runs) calls this instead of spinning the node.
+        """
+        taken = 0
+        for topic, subscription in self._bag_subscriptions:
+            with subscription.handle:
+                while (message := subscription.handle.take_message(
+                        subscription.msg_type, True)) is not None:
+                    self._on_message(topic, *message)
+                    taken += 1
+        return taken
+
+    def _on_message(self, topic, data, message_info):
+        offered = ()
+        if self.writer.queued[topic] == 0:
+            offered = [offered_qos(info.qos_profile) for info in
+                       self.get_publishers_info_by_topic(self.resolve_topic_name(topic))]
+        self.writer.put(topic, data, message_info['source_timestamp'], offered)

@@ -70,7 +70,7 @@ def make_node(ros_context, executor):
 
 @pytest.fixture
 def spin():
-    """Return :func:`dlgp_cbf_ros.nodes.common.spin_until` (imported lazily: it needs rclpy)."""
+    """Return :func:`dlgp_cbf_ros.nodes.managed.spin_until` (imported lazily: it needs rclpy)."""
     require_localhost_discovery()
-    from dlgp_cbf_ros.nodes.common import spin_until
+    from dlgp_cbf_ros.nodes.managed import spin_until
     return spin_until

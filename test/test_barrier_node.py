@@ -14,8 +14,9 @@ from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
 from dlgp_cbf_ros.barrier.sampling import downsample, gp_cbf_samples
 from dlgp_cbf_ros.resources import config_path
 from dlgp_cbf_ros.nodes.barrier_node import BarrierNode, PARAMETERS
-from dlgp_cbf_ros.nodes.common import (MAP_QOS, make_cloud, read_cloud, RELIABLE_QOS,
-                                       sec_to_stamp, STAGE_QOS, stamp_key)
+from dlgp_cbf_ros.nodes.clouds import make_cloud, read_cloud
+from dlgp_cbf_ros.nodes.messages import sec_to_stamp, stamp_key
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, RELIABLE_QOS, STAGE_QOS
 
 CELLS = np.array([[1.0, 0.5], [1.05, 0.5], [1.1, 0.55], [-0.5, 1.5]])
 VELOCITIES = np.array([[0.1, 0.0], [0.1, 0.0], [0.0, -0.2], [0.0, 0.0]])

@@ -1,10 +1,17 @@
-"""Campaign pieces: random worlds are valid and feasible, summaries are correct statistics."""
+"""Campaign pieces: random worlds are valid and feasible, lost runs are run again, --resume.
+
+The statistics are in test_campaign_stats.py, the engines in test_campaign_engines.py.
+"""
 
 from concurrent.futures import ThreadPoolExecutor
+import json
+from pathlib import Path
+import subprocess
+import threading
 
+from campaign_results import make_result
 import numpy as np
 import pytest
-from scipy import stats
 
 from dlgp_cbf_ros import campaign
 from dlgp_cbf_ros.sim.robot import MODELS
@@ -39,77 +46,15 @@ def test_expand_worlds_rejects_bad_specs(tmp_path):
     assert len(campaign.expand_worlds(['random:N=2,seed=5'], tmp_path)) == 2
 
 
-def test_mean_interval_matches_student_t():
-    values = [1.0, 2.0, 4.0, 7.0]
-    mean, low, high = campaign.mean_interval(values)
-    half = stats.t.ppf(0.975, 3) * np.std(values, ddof=1) / 2.0
-    assert mean == pytest.approx(3.5)
-    assert (low, high) == pytest.approx((3.5 - half, 3.5 + half))
-    assert campaign.mean_interval([None]) == (None, None, None)
-
-
-def _result(method, reached, collided, clearance, arrival, at_fault=None, unsafe=0.0,
-            speed=None):
-    """One run's result; a collision with ``at_fault`` None was stored without a contact."""
-    if not collided or at_fault is None:
-        fault = dict.fromkeys(('at_fault_collision', 'not_at_fault_collision'),
-                              None if collided else False)
-    else:
-        fault = {'at_fault_collision': at_fault, 'not_at_fault_collision': not at_fault,
-                 'contact_obstacle': 'pole', 'contact_approach_speed_m_s': 0.4,
-                 'contact_obstacle_speed_m_s': 0.0 if at_fault else 0.5}
-    return {'job': {'world': 'w.yaml', 'method': method, 'seed': 0, 'out': ''},
-            'metrics': {'reached_goal': reached, 'collided': collided, **fault,
-                        'unsafe_belief_fraction': unsafe,
-                        'max_speed_toward_obstacle_in_unsafe_set': speed,
-                        'min_clearance_m': clearance, 'arrival_time_s': arrival}}
-
-
-def test_summary_counts_success_collision_and_failed_runs():
-    results = [_result('dlgp_cbf', True, False, 0.3, 20.0),
-               _result('dlgp_cbf', False, True, -0.01, None, at_fault=True),
-               {'job': {'world': 'w.yaml', 'method': 'dlgp_cbf', 'seed': 0, 'out': ''},
-                'error': 'crashed'},
-               _result('gp_cbf', True, False, 0.2, 25.0)]
-    summary = campaign.summarise(results, ['dlgp_cbf', 'gp_cbf'])
-    assert summary['dlgp_cbf']['runs'] == 3
-    assert summary['dlgp_cbf']['failed_runs'] == 1
-    assert summary['dlgp_cbf']['success_rate'] == pytest.approx(1 / 3)
-    assert summary['dlgp_cbf']['collision_rate'] == pytest.approx(1 / 3)
-    assert summary['dlgp_cbf']['arrival_time_s'][0] == pytest.approx(20.0)
-    assert summary['gp_cbf']['success_rate'] == 1.0
-    assert '| dlgp_cbf | 3 | 33% | 33% |' in campaign.format_summary(summary)
-
-
-def test_summary_splits_collisions_by_fault_and_counts_time_outs():
-    results = [_result('gp_cbf', False, True, -0.01, None, at_fault=True, unsafe=0.1),
-               _result('gp_cbf', False, True, -0.02, None, at_fault=True, unsafe=0.3,
-                       speed=0.8),
-               _result('gp_cbf', False, True, -0.01, None, at_fault=False, unsafe=0.2,
-                       speed=0.1),
-               _result('gp_cbf', False, True, -0.01, None),  # stored without a contact record
-               _result('gp_cbf', False, False, 0.4, None, unsafe=0.0),
-               _result('gp_cbf', True, False, 0.3, 20.0, unsafe=0.0)]
-    row = campaign.summarise(results, ['gp_cbf'])['gp_cbf']
-    assert (row['at_fault_collisions'], row['not_at_fault_collisions']) == (2, 1)
-    assert row['collision_rate'] == pytest.approx(4 / 6)
-    assert row['time_limit_rate'] == pytest.approx(1 / 6)
-    assert row['unsafe_belief_fraction'][0] == pytest.approx(0.1)
-    assert row['max_speed_toward_obstacle_in_unsafe_set'] == 0.8
-    table = campaign.format_summary({'gp_cbf': row})
-    assert '| gp_cbf | 6 | 17% | 67% | 2 | 1 | 17% | 10.0 [' in table
-    assert '| 0.80 |' in table
-
-
 def test_outcome_line_names_the_fault_and_the_contact():
     describe = campaign.describe_outcome
-    assert describe(_result('m', True, False, 0.3, 20.04)['metrics']) == 'reached in 20.0 s'
-    assert describe(_result('m', False, False, 0.3, None)['metrics']) == 'time limit'
-    assert describe(_result('m', False, True, -0.01, None, at_fault=True)['metrics']) == (
+    assert describe(make_result('m', True, False, 0.3, 20.04)['metrics']) == 'reached in 20.0 s'
+    assert describe(make_result('m', False, False, 0.3, None)['metrics']) == 'time limit'
+    assert describe(make_result('m', False, True, -0.01, None, at_fault=True)['metrics']) == (
         'collision, at fault (pole: static, robot approach 0.40 m/s)')
-    assert describe(_result('m', False, True, -0.01, None, at_fault=False)['metrics']) == (
+    assert describe(make_result('m', False, True, -0.01, None, at_fault=False)['metrics']) == (
         'collision, not at fault (pole: moving at 0.50 m/s, robot approach 0.40 m/s)')
-    assert 'fault unknown' in describe(_result('m', False, True, -0.01, None)['metrics'])
+    assert 'fault unknown' in describe(make_result('m', False, True, -0.01, None)['metrics'])
 
 
 def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
@@ -131,18 +76,96 @@ def test_resume_reuses_a_stored_run_instead_of_running_it(tmp_path, monkeypatch)
     assert campaign.run_job(job, resume=True)['metrics'] == {'reached_goal': True}
 
 
-def test_generated_worlds_are_grouped_by_family_and_other_worlds_by_name():
-    assert campaign.world_family('/tmp/out/worlds/clutter_0_017.yaml') == 'clutter'
-    assert campaign.world_family('runs/random_3_120.yaml') == 'random'
-    assert campaign.world_family('worlds/paper.yaml') == 'paper'
-    results = []
-    for world, reached in (('a/clutter_0_000.yaml', True), ('a/clutter_0_001.yaml', False),
-                           ('a/walls_0_000.yaml', True)):
-        result = _result('dlgp_cbf', reached, False, 0.3, 20.0 if reached else None)
-        result['job']['world'] = world
-        results.append(result)
-    families = campaign.summarise_by_family(results, ['dlgp_cbf'])
-    assert list(families) == ['clutter', 'walls']
-    assert families['clutter']['dlgp_cbf']['runs'] == 2
-    assert families['clutter']['dlgp_cbf']['success_rate'] == pytest.approx(0.5)
-    assert families['walls']['dlgp_cbf']['success_rate'] == 1.0
+REPO = Path(__file__).resolve().parent.parent
+STORED_METRICS = make_result('gp_cbf', True, False, 0.3, 12.0)['metrics']
+
+
+def _fake_launches(monkeypatch, return_codes):
+    """Make ``launch_all`` exit with each of ``return_codes`` in turn (0: store metrics)."""
+    commands = []
+
+    def run(command, **kwargs):
+        commands.append(command)
+        code = return_codes[len(commands) - 1]
+        if code == 0:
+            out = Path(command[command.index('--out') + 1])
+            out.mkdir(parents=True, exist_ok=True)
+            (out / 'metrics.json').write_text(json.dumps(STORED_METRICS))
+        return subprocess.CompletedProcess(command, code, '', '')
+    monkeypatch.setattr(campaign.subprocess, 'run', run)
+    return commands
+
+
+def test_a_run_whose_process_was_killed_runs_once_more_and_is_marked_retried(tmp_path,
+                                                                             monkeypatch):
+    commands = _fake_launches(monkeypatch, [-9, 0])
+    lines = []
+    with ThreadPoolExecutor(max_workers=1) as executor:
+        [result] = campaign.run_campaign([campaign.Job('w.yaml', 'gp_cbf', 0, str(tmp_path))],
+                                         executor, report=lines.append)
+    assert len(commands) == 2
+    assert result['metrics'] == STORED_METRICS
+    assert result['retried'] == 'run lost (RunKilled: launch_all killed by SIGKILL)'
+    assert lines[0].endswith('w gp_cbf: run lost (RunKilled: launch_all killed by SIGKILL), '
+                             'running it again')
+    assert lines[1].endswith('w gp_cbf: reached in 12.0 s')
+
+
+def test_a_run_lost_twice_is_recorded_as_failed_without_a_third_try(tmp_path, monkeypatch):
+    commands = _fake_launches(monkeypatch, [-9, -15, 0])
+    with ThreadPoolExecutor(max_workers=1) as executor:
+        [result] = campaign.run_campaign([campaign.Job('w.yaml', 'gp_cbf', 0, str(tmp_path))],
+                                         executor, report=lambda line: None)
+    assert len(commands) == 2
+    assert 'metrics' not in result
+    assert result['error'] == 'run lost (RunKilled: launch_all killed by SIGTERM) twice'
+
+
+def test_results_come_back_in_job_order_whatever_order_runs_end_in(monkeypatch):
+    first_may_end = threading.Event()  # set once a run was reported: the second one
+
+    def run_job(job, resume):
+        if job.world == 'first.yaml':
+            first_may_end.wait()
+        return {'job': {'world': job.world, 'method': job.method}, 'error': 'skipped'}
+    monkeypatch.setattr(campaign, 'run_job', run_job)
+    jobs = [campaign.Job(world, 'gp_cbf', 0, '') for world in ('first.yaml', 'second.yaml')]
+    lines = []
+    with ThreadPoolExecutor(max_workers=2) as executor:
+        results = campaign.run_campaign(
+            jobs, executor, report=lambda line: lines.append(line) or first_may_end.set())
+    assert [r['job']['world'] for r in results] == ['first.yaml', 'second.yaml']
+    assert 'second' in lines[0] and 'first' in lines[1]
+
+
+def test_resume_never_reruns_a_stored_run(tmp_path, monkeypatch):
+    world = REPO / 'worlds' / 'one_static.yaml'
+    for method in ('gp_cbf', 'mpc_dcbf'):
+        run_dir = tmp_path / 'runs' / 'one_static' / method
+        run_dir.mkdir(parents=True)
+        (run_dir / 'metrics.json').write_text(json.dumps(STORED_METRICS))
+    monkeypatch.setattr(campaign.subprocess, 'run', lambda *a, **k: pytest.fail('ran again'))
+    assert campaign.main(['--worlds', str(world), '--methods', 'gp_cbf', 'mpc_dcbf',
+                          '--out', str(tmp_path), '--resume']) == 0
+    lines = (tmp_path / 'runs.jsonl').read_text().splitlines()
+    assert [json.loads(line)['metrics'] for line in lines] == [STORED_METRICS] * 2
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['all']['gp_cbf']['success_rate'] == 1.0
+    assert summary['comparisons']['all'][0]['pairs'] == 1
+    assert (tmp_path / 'figures' / 'outcomes.png').is_file()
+
+
+def test_an_address_needs_a_cluster_executor(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        campaign.parse_args(['--worlds', 'w.yaml', '--address', 'tcp://127.0.0.1:8786'])
+    assert exit_info.value.code == 2
+    assert '--address needs --executor dask or ray' in capsys.readouterr().err
+
+
+def test_a_missing_engine_package_is_a_usage_error_that_names_it(monkeypatch, capsys):
+    def make_executor(kind, workers, address):
+        raise ImportError("No module named 'ray'", name='ray')
+    monkeypatch.setattr(campaign, 'make_executor', make_executor)
+    world = REPO / 'worlds' / 'one_static.yaml'
+    assert campaign.main(['--worlds', str(world), '--executor', 'ray']) == 2
+    assert 'needs ray (Ray: pip install -r requirements-ray.txt)' in capsys.readouterr().err

@@ -13,8 +13,9 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.control.leading_point import leading_point
-from dlgp_cbf_ros.nodes.common import (make_cloud, MAP_QOS, read_status, RELIABLE_QOS,
-                                       sec_to_stamp, STAGE_QOS, stamp_key)
+from dlgp_cbf_ros.nodes.clouds import make_cloud
+from dlgp_cbf_ros.nodes.messages import read_status, sec_to_stamp, stamp_key
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, RELIABLE_QOS, STAGE_QOS
 from dlgp_cbf_ros.control.mpc_dcbf import TRACK_FIELDS
 from dlgp_cbf_ros.nodes.controller_node import ControllerNode
 

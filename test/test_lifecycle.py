@@ -18,7 +18,9 @@ from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.nodes.barrier_node import BarrierNode
-from dlgp_cbf_ros.nodes.common import make_cloud, RELIABLE_QOS, sec_to_stamp, STAGE_QOS
+from dlgp_cbf_ros.nodes.clouds import make_cloud
+from dlgp_cbf_ros.nodes.messages import sec_to_stamp
+from dlgp_cbf_ros.nodes.qos import RELIABLE_QOS, STAGE_QOS
 from dlgp_cbf_ros.nodes.controller_node import ControllerNode
 from dlgp_cbf_ros.nodes.perception_node import PerceptionNode
 from perception_scenes import (ANGLE_INCREMENT, ANGLE_MIN, BEAMS, Circle, RANGE_MAX, RANGE_MIN,

@@ -9,7 +9,8 @@ import warnings
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ('sim_node', 'perception_node', 'barrier_node', 'controller_node', 'launch_all',
+EXECUTABLES = ('sim_node', 'perception_node', 'barrier_node', 'controller_node', 'driver_node',
+               'launch_all',
                'experiment', 'campaign')
 
 

@@ -10,7 +10,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import LaserScan, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from dlgp_cbf_ros.nodes.common import MAP_QOS, read_cloud, RELIABLE_QOS, sec_to_stamp
+from dlgp_cbf_ros.nodes.clouds import read_cloud
+from dlgp_cbf_ros.nodes.messages import sec_to_stamp
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, RELIABLE_QOS
 from dlgp_cbf_ros.nodes.perception_node import PerceptionNode
 from perception_scenes import (ANGLE_INCREMENT, ANGLE_MIN, BEAMS, Circle, RANGE_MAX, RANGE_MIN,
                                render)

@@ -79,8 +79,6 @@ def test_campaign_jobs_carry_the_nominal_into_directories_and_command_lines(tmp_
     submitted = []
     monkeypatch.setattr(campaign, 'run_campaign',
                         lambda jobs, executor, report, resume: submitted.extend(jobs) or [])
-    monkeypatch.setattr(campaign, 'summarise', lambda results, methods: {})
-    monkeypatch.setattr(campaign, 'format_summary', lambda summary: '')
     assert campaign.main(['--worlds', str(SHORT_WORLD), '--methods', 'dlgp_cbf', 'mpc_dcbf',
                           '--nominal', 'planner', '--out', str(tmp_path)]) == 0
     assert [job.nominal for job in submitted] == ['planner', 'planner']

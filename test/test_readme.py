@@ -6,7 +6,7 @@ import re
 import pytest
 
 from dlgp_cbf_ros.nodes import barrier_node, controller_node, perception_node, sim_node
-from dlgp_cbf_ros.nodes.common import format_parameter_table
+from dlgp_cbf_ros.nodes.parameters import format_parameter_table
 
 REPO = Path(__file__).resolve().parent.parent
 README_PATH = REPO / 'README.md'

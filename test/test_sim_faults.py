@@ -15,8 +15,9 @@ from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import LaserScan
 
-from dlgp_cbf_ros.nodes.common import (make_twist, read_status, RELIABLE_QOS, SENSOR_SUB_QOS,
-                                       stamp_to_sec)
+from dlgp_cbf_ros.nodes.messages import read_status, stamp_to_sec
+from dlgp_cbf_ros.nodes.qos import RELIABLE_QOS, SENSOR_SUB_QOS
+from dlgp_cbf_ros.nodes.twists import make_twist
 from dlgp_cbf_ros.resources import world_path
 from dlgp_cbf_ros.sim.faults import Faults
 from dlgp_cbf_ros.sim.simulator import Simulator

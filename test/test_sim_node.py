@@ -10,8 +10,9 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import LaserScan
 
 from dlgp_cbf_ros.metrics import compute_metrics, CONTACT_COLUMNS
-from dlgp_cbf_ros.nodes.common import (LATCHED_QOS, make_twist, read_status, RELIABLE_QOS,
-                                       SENSOR_SUB_QOS, stamp_key)
+from dlgp_cbf_ros.nodes.messages import read_status, stamp_key
+from dlgp_cbf_ros.nodes.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_SUB_QOS
+from dlgp_cbf_ros.nodes.twists import make_twist
 from dlgp_cbf_ros.nodes.sim_node import SimNode
 from dlgp_cbf_ros.recorder import EpisodeRecorder
 

@@ -71,7 +71,9 @@ def node_speedup(world_name, steps):
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import LaserScan
 
-    from dlgp_cbf_ros.nodes.common import make_twist, RELIABLE_QOS, SENSOR_SUB_QOS, spin_until
+    from dlgp_cbf_ros.nodes.managed import spin_until
+    from dlgp_cbf_ros.nodes.qos import RELIABLE_QOS, SENSOR_SUB_QOS
+    from dlgp_cbf_ros.nodes.twists import make_twist
     from dlgp_cbf_ros.nodes.sim_node import SimNode
 
     context = rclpy.Context()

@@ -50,6 +50,10 @@ FALLBACK = 'fallback'
 GRADIENT_FLOOR = 1e-9
 # Normalised barrier residual [m/s] below which a solution counts as satisfying the row.
 SLACK_TOLERANCE = 1e-6
+# Largest |bound| of the barrier row [m/s]: far beyond any speed limit, so a row clipped to it
+# admits the same commands, and far inside OSQP's data range (1e30; beyond it OSQP refuses the
+# update and would solve the previous problem again).
+ROW_BOUND_LIMIT = 1e6
 # Residual [m/s] under which an iteration-limited OSQP result is used (see _nearly_converged).
 NEAR_RESIDUAL = 1e-3
 _NUM_ROWS = 4
@@ -349,14 +353,18 @@ class CBFQP:
                                     solve_time, reason)
 
     def _barrier_row(self, constraint):
-        """Normalised barrier row ``(n, b)`` meaning n . u >= b (b = -inf without constraint)."""
+        """Normalised barrier row ``(n, b)`` meaning n . u >= b (b = -inf without constraint).
+
+        ``b`` is clipped to +-``ROW_BOUND_LIMIT`` (huge barrier values).
+        """
         if constraint is None:
             return np.zeros(2), -np.inf
         bound = -constraint.dh_dt - self.alpha_gain * constraint.h
         norm = float(np.hypot(*constraint.grad))
         if norm < GRADIENT_FLOOR:
-            return np.zeros(2), bound
-        return constraint.grad / norm, bound / norm
+            return np.zeros(2), float(np.clip(bound, -ROW_BOUND_LIMIT, ROW_BOUND_LIMIT))
+        return constraint.grad / norm, float(np.clip(bound / norm, -ROW_BOUND_LIMIT,
+                                                     ROW_BOUND_LIMIT))
 
     def _admissible(self, u, normal, bound, cos_theta, sin_theta, box, lateral_bounds):
         """Whether ``u`` satisfies every row exactly (then it is the QP's solution)."""

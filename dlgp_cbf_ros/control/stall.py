@@ -22,6 +22,9 @@ import numpy as np
 
 from dlgp_cbf_ros.validation import finite_array
 
+# Most samples kept (a 3 s window at 20 Hz holds 61).
+MAX_SAMPLES = 10_000
+
 
 @dataclass(frozen=True)
 class StallStatus:
@@ -68,7 +71,9 @@ class StallDetector:
         self.window = float(window)
         self.progress_ratio = float(progress_ratio)
         self.min_nominal_speed = float(min_nominal_speed)
-        self._samples = deque()   # (time [s], point (2,), nominal speed [m/s])
+        # (time [s], point (2,), nominal speed [m/s]); bounded in count too, for stamps closer
+        # together than any controller's period.
+        self._samples = deque(maxlen=MAX_SAMPLES)
 
     def reset(self):
         """Forget the history (new goal, time jump)."""

@@ -4,6 +4,10 @@ Thin ROS wrapper around :mod:`dlgp_cbf_ros.barrier`. It converts messages, appli
 training-set selection (:mod:`dlgp_cbf_ros.barrier.sampling`), refits once per new
 ``obstacle_cells`` message and evaluates h, grad h and dh/dt at p + L [cos th, sin th]. The
 ``barrier/constraint`` layout, the stamps and the pairing rules are those of docs/design.md.
+Malformed inputs (:func:`read_cells`, :func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`),
+stamps before the newest of their topic, unpaired stamps and frame mismatches are dropped and
+counted by reason on ``diagnostics``; stamps that jump back (a clock reset) forget every waiting
+input.
 """
 
 import math
@@ -17,9 +21,12 @@ from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES
-from dlgp_cbf_ros.nodes.common import (MANAGED_PARAMETERS, ManagedNode, MAP_QOS, sensor_qos,
-                                       ParamSpec, STAGE_QOS, make_cloud, make_status,
-                                       read_cloud, run_node, stamp_key, stamp_to_sec, yaw_of)
+from dlgp_cbf_ros.nodes.clouds import make_cloud, read_cloud
+from dlgp_cbf_ros.nodes.input_checks import check_values, MAX_COORDINATE, MAX_SPEED, odometry_pose
+from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
+from dlgp_cbf_ros.nodes.messages import make_status, stamp_key, stamp_to_sec
+from dlgp_cbf_ros.nodes.parameters import ParamSpec
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, sensor_qos, STAGE_QOS
 
 NODE_NAME = 'barrier_node'
 CELL_FIELDS = ('x', 'y', 'vx', 'vy')
@@ -77,6 +84,23 @@ DESCRIPTION = ('Fits the DLGP-CBF (or GP-CBF) barrier on obstacle_cells and publ
                'and dh/dt at the virtual leading point on barrier/constraint.')
 
 
+def read_cells(msg):
+    """Return ``(points (N, 2) [m], velocities (N, 2) [m/s])`` of an ``obstacle_cells`` cloud.
+
+    Raises
+    ------
+    InputRejected
+        As :func:`~dlgp_cbf_ros.nodes.clouds.read_cloud`; ``non_finite``, or ``out_of_range``
+        for coordinates beyond ``MAX_COORDINATE`` or velocities beyond ``MAX_SPEED``.
+    """
+    columns = read_cloud(msg, required=CELL_FIELDS)
+    points = check_values(np.column_stack([columns['x'], columns['y']]), 'cell coordinates',
+                          MAX_COORDINATE)
+    velocities = check_values(np.column_stack([columns['vx'], columns['vy']]),
+                              'cell velocities', MAX_SPEED)
+    return points.reshape(-1, 2), velocities.reshape(-1, 2)
+
+
 def field_occupancy(h, h_max):
     """Map h to OccupancyGrid values: 100 at h <= 0, 0 at h >= h_max, linear between."""
     scaled = np.clip(1.0 - np.nan_to_num(h, nan=0.0) / h_max, 0.0, 1.0)
@@ -109,90 +133,99 @@ class BarrierNode(ManagedNode):
 
     def reset_inputs(self):
         """Forget the cells and odometry received before this activation."""
-        self._pending_cells = {}
-        self._pending_odom = {}
+        self.pending_cells = {}
+        self.pending_odom = {}
         self._latest_cells = None
         self._fitted_cells = None
 
     # --- input -------------------------------------------------------------------------------
 
+    def restart_timeline(self):
+        """Clock reset (a new episode): forget the waiting and the latest inputs."""
+        for topic, queue in (('obstacle_cells', self.pending_cells),
+                             ('odom', self.pending_odom)):
+            for _ in queue:
+                self.drops.count(topic, 'clock_reset')
+        self.reset_inputs()
+        self._report(DiagnosticStatus.WARN, 'clock reset: stamps jumped back; waiting inputs '
+                     'forgotten')
+
+    def report_drop(self, topic, rejected):
+        """Report a dropped message on diagnostics and in the log."""
+        text = f'dropped {topic} ({rejected.reason}): {rejected}'
+        self._report(DiagnosticStatus.ERROR, text)
+        self.get_logger().warning(text, throttle_duration_sec=5.0)
+
     def on_cells(self, msg):
-        """Store one obstacle_cells message (malformed ones are logged and dropped)."""
-        try:
-            columns = read_cloud(msg, required=CELL_FIELDS)
-            points = np.column_stack([columns['x'], columns['y']]).astype(float)
-            velocities = np.column_stack([columns['vx'], columns['vy']]).astype(float)
-            if not (np.all(np.isfinite(points)) and np.all(np.isfinite(velocities))):
-                raise ValueError('NaN or infinite cell coordinates or velocities')
-        except ValueError as error:
-            self._report(DiagnosticStatus.ERROR, f'dropped malformed obstacle_cells: {error}')
-            self.get_logger().warning(f'dropped malformed obstacle_cells: {error}')
-            return
-        cells = (msg.header, points.reshape(-1, 2), velocities.reshape(-1, 2))
+        """Store one obstacle_cells message (malformed ones are dropped and counted)."""
+        cells = (msg.header, *read_cells(msg))
+        self.accept_stamp('obstacle_cells', msg.header.stamp)
         if self.params.sync_mode == 'exact':
             key = stamp_key(msg.header.stamp)
-            self._pending_cells[key] = cells
-            self._trim(self._pending_cells)
+            self.pending_cells[key] = cells
+            self._trim('obstacle_cells', self.pending_cells)
             self._process_exact(key)
         else:
             self._latest_cells = cells
 
     def on_odom(self, msg):
         """Evaluate the barrier for one odometry message (paired or newest-fit, per sync mode)."""
-        pose = msg.pose.pose
-        values = (pose.position.x, pose.position.y, yaw_of(pose.orientation))
-        if not all(math.isfinite(value) for value in values):
-            self._report(DiagnosticStatus.ERROR, 'dropped odometry with a non-finite pose')
-            self.get_logger().warning('dropped odometry with a non-finite pose')
-            return
+        odom = (msg.header, odometry_pose(msg))
+        stamp = self.accept_stamp('odom', msg.header.stamp)
         if self.params.sync_mode == 'exact':
             key = stamp_key(msg.header.stamp)
-            self._pending_odom[key] = msg
-            self._trim(self._pending_odom)
+            self.pending_odom[key] = odom
+            self._trim('odom', self.pending_odom)
             self._process_exact(key)
             return
         if self._latest_cells is None:
+            self.drops.count('odom', 'no_cells')
             self._report(DiagnosticStatus.WARN, 'no obstacle_cells received yet; not publishing')
             return
-        age = stamp_to_sec(msg.header.stamp) - stamp_to_sec(self._latest_cells[0].stamp)
+        age = stamp - stamp_to_sec(self._latest_cells[0].stamp)
         if age > self.params.input_timeout:
+            self.drops.count('odom', 'stale_cells')
             self._report(DiagnosticStatus.WARN, f'obstacle_cells stale ({age:.3f} s old); '
                          'not publishing', {'cells_age': age})
             return
-        self._evaluate(msg, self._latest_cells)
+        self._evaluate(odom, self._latest_cells)
 
-    def _trim(self, queue):
+    def _trim(self, topic, queue):
         while len(queue) > self.params.exact_queue_size:
             del queue[min(queue)]
+            self.drops.count(topic, 'no_partner')
 
     def _process_exact(self, key):
-        if key not in self._pending_cells or key not in self._pending_odom:
+        if key not in self.pending_cells or key not in self.pending_odom:
             return
-        cells, odom = self._pending_cells.pop(key), self._pending_odom.pop(key)
+        cells, odom = self.pending_cells.pop(key), self.pending_odom.pop(key)
         # Anything older can no longer be paired: lockstep inputs arrive in stamp order.
-        for queue in (self._pending_cells, self._pending_odom):
+        for topic, queue in (('obstacle_cells', self.pending_cells),
+                             ('odom', self.pending_odom)):
             for old in [k for k in queue if k < key]:
                 del queue[old]
+                self.drops.count(topic, 'no_partner')
         self._evaluate(odom, cells)
 
     # --- core calls ---------------------------------------------------------------------------
 
     def _evaluate(self, odom, cells):
+        """Evaluate at the pose of ``odom = (header, (x, y, yaw))`` with ``cells``."""
+        odom_header, (x, y, yaw) = odom
         header, points, velocities = cells
-        if header.frame_id and odom.header.frame_id and header.frame_id != odom.header.frame_id:
+        if header.frame_id and odom_header.frame_id and header.frame_id != odom_header.frame_id:
+            self.drops.count('odom', 'frame_mismatch')
             self._report(DiagnosticStatus.ERROR, f'obstacle_cells frame {header.frame_id!r} is '
-                         f'not the odometry frame {odom.header.frame_id!r}; dropped')
+                         f'not the odometry frame {odom_header.frame_id!r}; dropped')
             return
-        pose = odom.pose.pose
-        robot = np.array([pose.position.x, pose.position.y])
-        yaw = yaw_of(pose.orientation)
+        robot = np.array([x, y])
         if self._fitted_cells is not cells:
             self._fit(points, velocities, robot, header)
             self._fitted_cells = cells
         distance = self.params.leading_point_distance
         leading = robot + distance * np.array([math.cos(yaw), math.sin(yaw)])
         value = self.barrier.evaluate(leading)
-        out_header = Header(stamp=odom.header.stamp, frame_id=odom.header.frame_id or 'odom')
+        out_header = Header(stamp=odom_header.stamp, frame_id=odom_header.frame_id or 'odom')
         if value.constrained:
             columns = {'x': [leading[0]], 'y': [leading[1]], 'h': [value.h],
                        'grad_x': [value.grad[0]], 'grad_y': [value.grad[1]],
@@ -231,7 +264,8 @@ class BarrierNode(ManagedNode):
         self.field_pub.publish(msg)
 
     def _report(self, level, message, values=None):
-        status = make_status(NODE_NAME, level, message, values or {})
+        status = make_status(NODE_NAME, level, message, {**(values or {}),
+                                                         **self.drops.values()})
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_pub.publish(array)

@@ -4,7 +4,8 @@ Goal mode drives to ``goal`` (parameter) or the last ``goal_pose``; filter mode 
 ``cmd_vel_in`` (teleop, Nav2) safe, like Nav2's collision monitor. Exact sync pairs odometry and
 constraint (MPC-DCBF: tracked obstacles) by identical stamps and publishes one command per pair;
 latest sync computes at every constraint (MPC-DCBF: every odometry) with the newest inputs. A
-watchdog commands zero velocity when an input is older than its timeout.
+watchdog commands zero velocity when an input is older than its timeout; in latest sync with
+sim time, also when the clock stood still for ``odom_timeout`` of wall time (a dead simulator).
 
 The nominal command is the paper's go-to-goal (``nominal: goal``) or a path planned on the map
 ``map_topic`` and followed (``nominal: planner``, :mod:`dlgp_cbf_ros.control.planner`); for
@@ -13,6 +14,14 @@ MPC-DCBF the planned path replaces the straight reference. The planner replans e
 own stamp, so lockstep runs stay deterministic. CBF methods report a stall (the nominal asks for
 motion, the filter lets none through, :mod:`dlgp_cbf_ros.control.stall`) without changing the
 command.
+
+Every input is validated (:func:`constraint_from_cloud`, :func:`tracks_from_cloud`,
+:func:`map_from_message`, :func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`) and every drop is
+counted by reason on ``diagnostics``. A malformed odometry or obstacle message still answers its
+step, with a stop; a message whose stamp is invalid or before the newest of its topic is
+dropped. Stamps that jump back (a clock reset, a new episode) restart the inputs as an activation
+does, keeping the watchdog armed; an input received before the node clock jumped back is stale.
+The last line: a computed command that is not finite or outside the limits is replaced by a stop.
 """
 
 import math
@@ -29,22 +38,34 @@ from sensor_msgs.msg import PointCloud2
 from dlgp_cbf_ros.control.cbf_qp import CBFQP, FALLBACK, RELAXED, RobotLimits
 from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_unicycle,
                                                 leading_point)
-from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS
+from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS, validate_tracks
 from dlgp_cbf_ros.control.nominal import GoToGoal
 from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, geometry_of,
                                           GridPlanner, NOMINALS, PlannerSettings)
 from dlgp_cbf_ros.control.stall import StallDetector
-from dlgp_cbf_ros.nodes.common import (MANAGED_PARAMETERS, ManagedNode, MAP_QOS, ParamSpec,
-                                       RELIABLE_QOS, sensor_qos, STAGE_QOS, make_status,
-                                       make_twist, read_cloud, read_twist, run_node, stamp_key,
-                                       stamp_to_sec, twist_type, yaw_of)
+from dlgp_cbf_ros.nodes.clouds import read_cloud
+from dlgp_cbf_ros.nodes.input_checks import (check_frame, check_values, InputRejected,
+                                             MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED,
+                                             odometry_pose, QUATERNION_TOLERANCE)
+from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
+from dlgp_cbf_ros.nodes.messages import make_status, stamp_key, stamp_to_sec, yaw_of
+from dlgp_cbf_ros.nodes.parameters import ParamSpec
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, RELIABLE_QOS, sensor_qos, STAGE_QOS
+from dlgp_cbf_ros.nodes.twists import make_twist, read_twist, twist_type
 
 CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
 STOPPED = 'stopped'
 CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
-# Unmatched stamps kept while waiting for their partner (a few seconds of messages).
+# Unmatched stamps kept while waiting for their partner (a few seconds of messages); also the
+# bound on the planning inputs kept and on the steps waiting for their map.
 PAIR_BUFFER = 50
+# Frame of every world-frame input (odometry, constraint, tracks, map, goal).
+WORLD_FRAME = 'odom'
+# Largest map accepted (cells): 200 m x 200 m at 0.1 m.
+MAX_MAP_CELLS = 4_000_000
+# A published command may exceed the limits by this much (solver rounding) [m/s, rad/s].
+COMMAND_TOLERANCE = 1e-6
 # Longest time between commands credited to the acceleration limits [s] (reachable_commands).
 MAX_REACHABLE_PERIOD = 0.5
 
@@ -132,45 +153,58 @@ PARAMETERS = (
 DESCRIPTION = __doc__.strip().splitlines()[0]
 
 
-def pose_from_odometry(msg):
-    """Return ``(x, y, yaw)`` of an Odometry pose [m, m, rad]; raise ValueError if not finite."""
-    position = msg.pose.pose.position
-    pose = np.array([position.x, position.y, yaw_of(msg.pose.pose.orientation)])
-    if not np.all(np.isfinite(pose)):
-        raise ValueError(f'non-finite odometry pose {pose.tolist()}')
-    return pose
-
-
 def constraint_from_cloud(msg):
     """Return ``(point, (h, grad, dh_dt))`` or None for an empty cloud (no constraint).
 
     Raises
     ------
-    ValueError
-        If fields are missing, there is more than one point or a value is not finite.
+    InputRejected
+        ``wrong_frame`` unless in odom; as :func:`~dlgp_cbf_ros.nodes.clouds.read_cloud`;
+        ``bad_shape`` for more than one point; ``non_finite``; ``out_of_range`` for an
+        evaluation point beyond ``MAX_COORDINATE``.
     """
+    check_frame(msg.header.frame_id, WORLD_FRAME, 'barrier/constraint')
     if msg.width * msg.height == 0:
         return None
     columns = read_cloud(msg, CONSTRAINT_FIELDS)
     if len(columns['h']) != 1:
-        raise ValueError(f'barrier/constraint must hold 0 or 1 point, got {len(columns["h"])}')
+        raise InputRejected('bad_shape', 'barrier/constraint must hold 0 or 1 point, got '
+                            f'{len(columns["h"])}')
     values = {name: float(columns[name][0]) for name in CONSTRAINT_FIELDS}
-    if not all(math.isfinite(value) for value in values.values()):
-        raise ValueError(f'non-finite barrier constraint {values}')
-    point = np.array([values['x'], values['y']])
+    check_values(list(values.values()), 'barrier constraint')
+    point = check_values([values['x'], values['y']], 'constraint evaluation point',
+                         MAX_COORDINATE)
     return point, (values['h'], np.array([values['grad_x'], values['grad_y']]),
                    values['dh_dt'])
 
 
+# Bound of each TRACK_FIELDS column (None: finite only).
+TRACK_LIMITS = {'x': MAX_COORDINATE, 'y': MAX_COORDINATE, 'a': MAX_COORDINATE,
+                'b': MAX_COORDINATE, 'theta': None, 'vx': MAX_SPEED, 'vy': MAX_SPEED,
+                'ax': MAX_ACCELERATION, 'ay': MAX_ACCELERATION}
+
+
 def tracks_from_cloud(msg):
-    """Return tracked ellipses as an (M, 9) array (columns ``TRACK_FIELDS``)."""
+    """Return tracked ellipses as an (M, 9) array (columns ``TRACK_FIELDS``).
+
+    Raises
+    ------
+    InputRejected
+        ``wrong_frame`` unless in odom; as :func:`~dlgp_cbf_ros.nodes.clouds.read_cloud`;
+        ``non_finite``, ``out_of_range`` (:data:`TRACK_LIMITS`) or ``bad_shape`` (a semi-axis
+        not positive).
+    """
+    check_frame(msg.header.frame_id, WORLD_FRAME, 'tracked_obstacles')
     if msg.width * msg.height == 0:
         return np.empty((0, len(TRACK_FIELDS)))
     columns = read_cloud(msg, TRACK_FIELDS)
-    tracks = np.column_stack([columns[name].astype(float) for name in TRACK_FIELDS])
-    if not np.all(np.isfinite(tracks)):
-        raise ValueError('non-finite tracked obstacle')
-    return tracks
+    for name in TRACK_FIELDS:
+        check_values(columns[name], f'tracked obstacle {name}', TRACK_LIMITS[name])
+    try:
+        return validate_tracks(np.column_stack([columns[name].astype(float)
+                                                for name in TRACK_FIELDS]))
+    except ValueError as error:
+        raise InputRejected('bad_shape', f'tracked obstacles: {error}') from None
 
 
 def map_from_message(msg):
@@ -180,20 +214,37 @@ def map_from_message(msg):
 
     Raises
     ------
-    ValueError
-        If the frame is not odom, the grid is rotated or the data length or geometry is wrong.
+    InputRejected
+        ``wrong_frame`` unless in odom; ``too_large`` beyond :data:`MAX_MAP_CELLS` cells;
+        ``bad_map`` if the origin is not finite, beyond ``MAX_COORDINATE`` or rotated against
+        odom (its quaternion must be a unit one without yaw), the resolution is not positive,
+        the grid has no cell or the data length differs from width x height.
     """
-    if msg.header.frame_id not in ('', 'odom'):
-        raise ValueError(f'map in frame {msg.header.frame_id!r}, need odom')
+    check_frame(msg.header.frame_id, WORLD_FRAME, 'map')
     info = msg.info
-    if abs(yaw_of(info.origin.orientation)) > 1e-6:
-        raise ValueError('map is rotated against odom (need an axis-aligned grid)')
-    geometry = geometry_of(info.resolution, info.origin.position.x, info.origin.position.y,
-                           info.width, info.height)
+    if info.width * info.height > MAX_MAP_CELLS:
+        raise InputRejected('too_large', f'map has {info.width} x {info.height} cells, more '
+                            f'than {MAX_MAP_CELLS}')
+    q = info.origin.orientation
+    quaternion = np.array([q.x, q.y, q.z, q.w])
+    if not (np.all(np.isfinite(quaternion))
+            and abs(float(quaternion @ quaternion) - 1.0) <= QUATERNION_TOLERANCE
+            and abs(yaw_of(q)) <= 1e-6):
+        raise InputRejected('bad_map', 'map origin is rotated against odom or its quaternion '
+                            f'is not a unit one: {quaternion.tolist()} (need an axis-aligned '
+                            'grid)')
+    origin = (info.origin.position.x, info.origin.position.y)
+    if not all(math.isfinite(value) and abs(value) <= MAX_COORDINATE for value in origin):
+        raise InputRejected('bad_map', f'map origin {origin} is not finite or beyond '
+                            f'+-{MAX_COORDINATE:g} m')
+    try:
+        geometry = geometry_of(info.resolution, *origin, info.width, info.height)
+    except ValueError as error:
+        raise InputRejected('bad_map', str(error)) from None
     values = np.asarray(msg.data, dtype=np.int8)
     if values.size != geometry.width * geometry.height:
-        raise ValueError(f'map data has {values.size} cells, info says '
-                         f'{geometry.width} x {geometry.height}')
+        raise InputRejected('bad_map', f'map data has {values.size} cells, info says '
+                            f'{geometry.width} x {geometry.height}')
     return values.reshape(geometry.height, geometry.width), geometry
 
 
@@ -244,7 +295,7 @@ class ControllerNode(ManagedNode):
         self.last_stop_reason = ''
         self.counters = dict.fromkeys(('commands', 'relaxed', 'fallback', 'stopped',
                                        'rejected', 'unmatched', 'replans', 'no_path',
-                                       'stalls'), 0)
+                                       'stalls', 'unsafe_commands'), 0)
         self.last_level = DiagnosticStatus.OK
         self.last_message = 'waiting for inputs'
 
@@ -276,6 +327,12 @@ class ControllerNode(ManagedNode):
                 self.create_managed_timer(p.map_timeout / 2.0, self.expire_waiting,
                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_managed_timer(p.control_period, self.on_watchdog)
+        if p.sync_mode == 'latest' and self.get_parameter('use_sim_time').value:
+            # A simulator that died stops the clock, and with it every sim-time timer
+            # (on_watchdog): this one runs on the steady clock. Not in exact sync, where the
+            # lockstep simulator holds sim time still while a step is computed.
+            self.create_managed_timer(p.control_period, self.on_clock_watchdog,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_managed_timer(1.0, self.publish_diagnostics)
 
     def reset_inputs(self):
@@ -294,6 +351,9 @@ class ControllerNode(ManagedNode):
         self.received = {}              # input name -> node-clock receipt time [s]
         self.filter_input = None        # (v, w) or error text
         self.armed = False              # a command was published: the watchdog may stop it
+        # (node-clock time [s], steady time [s] at which it was first read, whether the clock
+        # ran: advanced from a time > 0, 0 being sim time before the first clock message)
+        self.clock_reading = (None, time.monotonic(), False)
         self.restart_approach()
 
     def stop_outputs(self):
@@ -320,37 +380,61 @@ class ControllerNode(ManagedNode):
         """Node clock (sim time when use_sim_time) [s]."""
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def restart_timeline(self):
+        """Clock reset (a new episode): no inputs, plan or stall window from before.
+
+        The watchdog stays armed: with no input since the reset it stops the robot.
+        """
+        # A step waiting for its map is dropped without a command: in lockstep a stop now would
+        # answer the new episode's first step.
+        for topic, queue in (('odom', self.odometry), (self._topic('obstacles'), self.obstacles),
+                             (self._topic('map'), self.planning_inputs['map']),
+                             ('tracked_obstacles', self.planning_inputs['tracks']),
+                             ('odom', self.waiting)):
+            for _ in queue:
+                self.drops.count(topic, 'clock_reset')
+        armed = self.armed
+        self.reset_inputs()
+        self.armed = armed
+
+    def _reject(self, topic, rejected):
+        """Count a malformed input that still answers its step (with a stop)."""
+        self.counters['rejected'] += 1
+        self.drop(topic, rejected)
+        return f'rejected {topic}: {rejected}'
+
     def on_odometry(self, msg):
         """Store the pose for its stamp; MPC-DCBF in latest mode computes at every pose."""
+        self.accept_stamp('odom', msg.header.stamp)
         self.received['odometry'] = self.now()
         try:
-            entry = pose_from_odometry(msg)
-        except ValueError as error:
-            entry = f'rejected odometry: {error}'
-            self.counters['rejected'] += 1
+            entry = odometry_pose(msg, WORLD_FRAME)
+        except InputRejected as rejected:
+            entry = self._reject('odom', rejected)
         if self.is_mpc and self.params.sync_mode == 'latest':
             if self.obstacles:
                 self.compute(msg.header.stamp, entry, next(reversed(self.obstacles.values())))
             return
         key = stamp_key(msg.header.stamp)
-        self._store(self.odometry, key, (msg.header.stamp, entry))
+        self._store('odom', self.odometry, key, (msg.header.stamp, entry))
         self.try_pair(key)
 
     def on_obstacles(self, msg):
         """Store the constraint (or tracked ellipses) for its stamp and try to pair it."""
+        topic = self._topic('obstacles')
+        self.accept_stamp(topic, msg.header.stamp)
         self.received['obstacles'] = self.now()
         try:
             entry = tracks_from_cloud(msg) if self.is_mpc else constraint_from_cloud(msg)
-        except ValueError as error:
-            entry = f'rejected {"tracked_obstacles" if self.is_mpc else "constraint"}: {error}'
-            self.counters['rejected'] += 1
+        except InputRejected as rejected:
+            entry = self._reject(topic, rejected)
         key = stamp_key(msg.header.stamp)
         if self.is_mpc and self.params.sync_mode == 'latest':
             # Only the newest ellipses are used; nothing waits for a partner.
             self.obstacles.clear()
             self.obstacles[key] = entry
             return
-        self._store(self.obstacles, key, entry)
+        self._store(topic, self.obstacles, key, entry)
         self.try_pair(key)
 
     def on_cmd_in(self, msg):
@@ -358,38 +442,37 @@ class ControllerNode(ManagedNode):
         self.received['cmd_vel_in'] = self.now()
         try:
             self.filter_input = read_twist(msg)
-        except ValueError as error:
-            self.filter_input = f'rejected cmd_vel_in: {error}'
-            self.counters['rejected'] += 1
-            self.get_logger().warn(self.filter_input)
+        except InputRejected as rejected:
+            self.filter_input = self._reject('cmd_vel_in', rejected)
 
     def on_goal(self, msg):
-        """Take a new goal (frame odom)."""
-        goal = np.array([msg.pose.position.x, msg.pose.position.y])
-        if msg.header.frame_id not in ('', 'odom') or not np.all(np.isfinite(goal)):
-            self.counters['rejected'] += 1
-            self.get_logger().warn(f'rejected goal_pose in frame {msg.header.frame_id!r}: '
-                                   f'{goal.tolist()} (need finite, frame odom)')
+        """Take a new goal (frame odom); a malformed one is dropped and counted."""
+        try:
+            check_frame(msg.header.frame_id, WORLD_FRAME, 'goal_pose')
+            goal = check_values([msg.pose.position.x, msg.pose.position.y],
+                                'goal_pose position', MAX_COORDINATE)
+        except InputRejected as rejected:
+            self._reject('goal_pose', rejected)
             return
         self.goal = goal
         self.restart_approach()
 
     def on_map(self, msg):
         """Store the map to plan on."""
+        self.accept_stamp(self.params.map_topic, msg.header.stamp)
         try:
             entry = map_from_message(msg)
-        except ValueError as error:
-            entry = f'rejected {self.params.map_topic}: {error}'
-            self.counters['rejected'] += 1
+        except InputRejected as rejected:
+            entry = self._reject(self.params.map_topic, rejected)
         self.store_planning_input('map', msg.header.stamp, entry)
 
     def on_planner_tracks(self, msg):
         """Store the tracked ellipses whose movers the planner leaves out (CBF methods)."""
+        self.accept_stamp('tracked_obstacles', msg.header.stamp)
         try:
             entry = tracks_from_cloud(msg)
-        except ValueError as error:
-            entry = f'rejected tracked_obstacles: {error}'
-            self.counters['rejected'] += 1
+        except InputRejected as rejected:
+            entry = self._reject('tracked_obstacles', rejected)
         self.store_planning_input('tracks', msg.header.stamp, entry)
 
     def store_planning_input(self, name, stamp, entry):
@@ -403,6 +486,7 @@ class ControllerNode(ManagedNode):
         buffer[key] = entry
         while len(buffer) > PAIR_BUFFER:
             buffer.popitem(last=False)
+            self.drops.count(self._topic(name), 'no_partner')
         # Inputs arrive in stamp order: an older step still without this one never gets it.
         for old in [k for k in self.waiting if k < key and k not in buffer]:
             stamp = self.waiting.pop(old)[0]
@@ -424,11 +508,12 @@ class ControllerNode(ManagedNode):
             self.stop(stamp, f'no {" and ".join(missing)} with the stamp of this step within '
                       f'{timeout} s (exact sync)')
 
-    def _store(self, buffer, key, entry):
+    def _store(self, topic, buffer, key, entry):
         buffer[key] = entry
         while len(buffer) > PAIR_BUFFER:
             buffer.popitem(last=False)
             self.counters['unmatched'] += 1
+            self.drops.count(topic, 'no_partner')
 
     def try_pair(self, key):
         """Compute once both inputs of ``key`` are present; drop everything older."""
@@ -436,10 +521,11 @@ class ControllerNode(ManagedNode):
             return
         stamp, pose = self.odometry.pop(key)
         obstacles = self.obstacles.pop(key)
-        for buffer in (self.odometry, self.obstacles):
+        for topic, buffer in (('odom', self.odometry), (self._topic('obstacles'), self.obstacles)):
             for old in [k for k in buffer if k < key]:
                 del buffer[old]
                 self.counters['unmatched'] += 1
+                self.drops.count(topic, 'no_partner')
         self.compute(stamp, pose, obstacles)
 
     # --- control ----------------------------------------------------------------------------
@@ -461,6 +547,9 @@ class ControllerNode(ManagedNode):
             received = self.received.get(name)
             if received is None:
                 return f'no {self._topic(name)} received'
+            if now < received:
+                return (f'{self._topic(name)} received before the clock jumped back '
+                        '(stale)')
             if now - received > timeout:
                 return f'{self._topic(name)} older than {timeout} s (stale)'
         return ''
@@ -495,6 +584,10 @@ class ControllerNode(ManagedNode):
                 if grid is None or tracks is None:
                     # Exact sync: the inputs of this stamp are on their way (resumed on arrival).
                     self.waiting[stamp_key(stamp)] = (stamp, pose, obstacles, time.monotonic())
+                    while len(self.waiting) > PAIR_BUFFER:
+                        _, (old_stamp, *_) = self.waiting.popitem(last=False)
+                        self.stop(old_stamp, f'more than {PAIR_BUFFER} steps waiting for '
+                                  'their map (exact sync)')
                     return
                 for entry in (grid, tracks):
                     if isinstance(entry, str):
@@ -571,6 +664,7 @@ class ControllerNode(ManagedNode):
                 check_evaluation_point(evaluation_point, pose, p.leading_point_distance)
             except ValueError as error:
                 self.counters['rejected'] += 1
+                self.drops.count(self._topic('obstacles'), 'wrong_point')
                 self.stop(stamp, f'rejected constraint: {error}', level=DiagnosticStatus.ERROR)
                 return
         reason_prefix = ''
@@ -648,7 +742,18 @@ class ControllerNode(ManagedNode):
             'u_y': 0.0, 'deviation': nan, 'status': STOPPED, 'reason': reason}, start)
 
     def publish(self, stamp, v, w, level, values, start):
-        """Publish cmd_vel and controller/status (keys: docs/design.md, Topics)."""
+        """Publish cmd_vel and controller/status (keys: docs/design.md, Topics).
+
+        A command that is not finite or outside the limits (beyond ``COMMAND_TOLERANCE``) is
+        replaced by a stop: the last line behind the solvers.
+        """
+        if not self.within_limits(v, w):
+            self.counters['unsafe_commands'] += 1
+            self.get_logger().error(f'computed command v={v}, w={w} is not finite or outside '
+                                    'the limits: stopping', throttle_duration_sec=5.0)
+            values = dict(values, status=STOPPED, reason=f'computed command v={v!r}, w={w!r} '
+                          'outside the limits: stopped')
+            v, w, level = 0.0, 0.0, DiagnosticStatus.ERROR
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
         self.last_command = (float(v), float(w))
         self.last_command_time = stamp_to_sec(stamp)
@@ -663,11 +768,35 @@ class ControllerNode(ManagedNode):
         self.status_publisher.publish(make_status(
             'controller', level, values['status'], {key: values[key] for key in order}))
 
+    def within_limits(self, v, w):
+        """Whether ``(v, w)`` is finite and within the speed limits (``COMMAND_TOLERANCE``)."""
+        limits = self.limits
+        return (math.isfinite(v) and math.isfinite(w)
+                and limits.min_linear_speed - COMMAND_TOLERANCE <= v
+                <= limits.max_linear_speed + COMMAND_TOLERANCE
+                and abs(w) <= limits.max_angular_speed + COMMAND_TOLERANCE)
+
     def on_watchdog(self):
         """Stop the robot while an input is stale (only once a command has been sent)."""
         reason = self.stale_reason()
         if reason and self.armed:
             self.stop(self.get_clock().now().to_msg(), reason)
+
+    def on_clock_watchdog(self):
+        """Stop the robot while sim time stands still for ``odom_timeout`` of wall time.
+
+        Latest sync with ``use_sim_time`` only, once the clock ran (advanced from a time > 0):
+        a dead simulator stops the clock, so no input ever ages in sim time and
+        :meth:`on_watchdog` no longer ticks.
+        """
+        now, wall = self.now(), time.monotonic()
+        last, since, ran = self.clock_reading
+        if now != last:
+            self.clock_reading = (now, wall, ran or (last is not None and last > 0.0))
+        elif ran and self.armed and wall - since > self.params.odom_timeout:
+            self.stop(self.get_clock().now().to_msg(),
+                      f'clock stopped: sim time stood still for {self.params.odom_timeout} s of '
+                      'wall time (simulator gone?)')
 
     def nominal_source(self):
         """Where u_nom comes from: ``cmd_vel_in`` (filter mode), ``goal`` or ``planner``."""
@@ -693,7 +822,7 @@ class ControllerNode(ManagedNode):
                                   mode=self.params.mode, sync_mode=self.params.sync_mode,
                                   nominal=self.nominal_source(),
                                   planner=self.planner_status(), plan_ms=self.plan_ms,
-                                  stalled=self.stalled))
+                                  stalled=self.stalled, **self.drops.values()))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)

@@ -6,7 +6,12 @@ stamp publishes ``obstacle_grid``, ``obstacle_memory``, ``obstacle_cells``, ``tr
 sections). With ``memory`` on (default) ``obstacle_cells``, ``tracked_obstacles`` and
 ``obstacle_memory`` hold this scan and the remembered content; off, this scan only.
 A scan without a trustworthy pose is dropped (and reported on ``diagnostics``): nothing is
-published for it.
+published for it. So is a malformed scan or odometry message (:func:`validate_scan`,
+:func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`), a scan whose stamp is not after the
+newest scan's and odometry older than the newest; every drop is counted by reason on
+``diagnostics``. Stamps that jump back by more than
+:data:`~dlgp_cbf_ros.nodes.input_checks.CLOCK_RESET_JUMP` (a new episode) restart the node: no
+tracks, no memory, no odometry, no waiting scans.
 """
 
 from array import array
@@ -23,9 +28,12 @@ from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from dlgp_cbf_ros.nodes.common import (make_cloud, make_status, MANAGED_PARAMETERS, ManagedNode,
-                                       MAP_QOS, ParamSpec, quaternion_from_yaw, RELIABLE_QOS,
-                                       run_node, sensor_qos, STAGE_QOS, yaw_of, stamp_to_sec)
+from dlgp_cbf_ros.nodes.clouds import make_cloud
+from dlgp_cbf_ros.nodes.input_checks import InputRejected, odometry_pose, WORLD_FRAMES
+from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
+from dlgp_cbf_ros.nodes.messages import make_status, quaternion_from_yaw
+from dlgp_cbf_ros.nodes.parameters import ParamSpec
+from dlgp_cbf_ros.nodes.qos import MAP_QOS, RELIABLE_QOS, sensor_qos, STAGE_QOS
 from dlgp_cbf_ros.perception.kalman import KalmanParams
 from dlgp_cbf_ros.perception.measurement import ShapeParams
 from dlgp_cbf_ros.perception.memory import MemoryParams
@@ -118,6 +126,51 @@ PARAMETERS = (
     ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
               'predicted centre exceeds this', 0.01, 10.0, unit='m'),
 )
+
+
+# Largest LaserScan accepted (beams); a VLP-16 flattened at 0.1 deg has 3600.
+MAX_SCAN_BEAMS = 100_000
+# A scan's angle_max may be off the one its range count implies by this many increments.
+RANGE_COUNT_TOLERANCE = 1.0
+
+
+def validate_scan(msg, world_frame):
+    """Check a ``sensor_msgs/LaserScan`` before it waits for its pose.
+
+    The LiDAR's pose in ``base_footprint`` is given by the ``scan_offset_*`` parameters (there is
+    no tf), so any sensor frame is accepted, but not a world frame (REP-105 ``earth``, ``map``,
+    ``odom``, or ``world_frame``): a scan must be in the robot's frame.
+
+    Raises
+    ------
+    InputRejected
+        ``wrong_frame``; ``too_large`` beyond :data:`MAX_SCAN_BEAMS` beams; ``bad_angles`` if
+        ``angle_min``, ``angle_max`` or ``angle_increment`` is not finite, the increment is not
+        positive (angles are counter-clockwise) or the beams span more than one turn;
+        ``range_count`` if the number of ranges differs from the one the angles give by more than
+        :data:`RANGE_COUNT_TOLERANCE`; ``bad_range_limits`` unless 0 <= range_min < range_max.
+    """
+    frame_id = msg.header.frame_id
+    if frame_id in WORLD_FRAMES or frame_id == world_frame:
+        raise InputRejected('wrong_frame', f'scan in the world frame {frame_id!r}, need the '
+                            'sensor frame')
+    beams = len(msg.ranges)
+    if beams > MAX_SCAN_BEAMS:
+        raise InputRejected('too_large', f'scan has {beams} ranges, more than {MAX_SCAN_BEAMS}')
+    angles = (msg.angle_min, msg.angle_max, msg.angle_increment)
+    if not (all(math.isfinite(value) for value in angles) and msg.angle_increment > 0.0):
+        raise InputRejected('bad_angles', f'scan angles (min, max, increment) = {angles}: need '
+                            'finite values and a positive increment')
+    expected = (msg.angle_max - msg.angle_min) / msg.angle_increment + 1.0
+    if abs(expected - beams) > RANGE_COUNT_TOLERANCE:
+        raise InputRejected('range_count', f'scan has {beams} ranges, its angles give '
+                            f'{expected:.1f}')
+    if (beams - 1) * msg.angle_increment > 2.0 * math.pi + msg.angle_increment:
+        raise InputRejected('bad_angles', f'{beams} beams of {msg.angle_increment} rad span '
+                            'more than one turn')
+    if not (math.isfinite(msg.range_min) and 0.0 <= msg.range_min < msg.range_max):
+        raise InputRejected('bad_range_limits', f'scan range limits [{msg.range_min}, '
+                            f'{msg.range_max}]: need 0 <= range_min < range_max')
 
 
 def pipeline_params(values):
@@ -219,7 +272,7 @@ class PerceptionNode(ManagedNode):
 
     A lifecycle node (:class:`ManagedNode`). An activation starts from no odometry and no
     waiting scans; the tracks and the obstacle memory of the pipeline live from configure to
-    cleanup (they age with message time and travel as usual).
+    cleanup (they age with message time and travel as usual) or to a clock reset.
     """
 
     def __init__(self, **node_kwargs):
@@ -250,35 +303,35 @@ class PerceptionNode(ManagedNode):
         """Forget the odometry and the scans received before this activation."""
         self.poses = PoseBuffer(self.params.pose_history, self.params.max_pose_extrapolation)
         self.pending = deque()
-        self.last_scan_stamp = None
+
+    def restart_timeline(self):
+        """Clock reset (a new episode): a new pipeline, no odometry and no waiting scans."""
+        for _ in self.pending:
+            self.drops.count('scan', 'clock_reset')
+        self.pipeline = PerceptionPipeline(pipeline_params(self.params))
+        self.reset_inputs()
+        self.report(DiagnosticStatus.WARN, 'clock reset: stamps jumped back; tracks, memory, '
+                    'odometry and waiting scans forgotten', math.nan)
+
+    def report_drop(self, topic, rejected):
+        """Report a dropped message on diagnostics."""
+        self.report(DiagnosticStatus.WARN, f'{topic} dropped ({rejected.reason}): {rejected}',
+                    math.nan)
 
     def on_odom(self, msg):
-        """Store the pose; odometry older than the newest is ignored (and reported)."""
-        pose = msg.pose.pose
-        stamp = stamp_to_sec(msg.header.stamp)
-        try:
-            accepted = self.poses.add(stamp, (pose.position.x, pose.position.y,
-                                              yaw_of(pose.orientation)))
-        except ValueError as error:
-            self.report(DiagnosticStatus.WARN, f'odometry ignored: {error}', stamp)
-            return
-        if not accepted:
-            self.report(DiagnosticStatus.WARN, 'out-of-order odometry ignored', stamp)
+        """Store the pose (malformed or out-of-order odometry is dropped and counted)."""
+        pose = odometry_pose(msg, self.params.frame_id)
+        self.poses.add(self.accept_stamp('odom', msg.header.stamp), pose)
         self.process_pending()
 
     def on_scan(self, msg):
-        """Queue the scan until its pose is known; out-of-order scans are dropped."""
-        stamp = stamp_to_sec(msg.header.stamp)
-        newest = self.pending[-1][0] if self.pending else self.last_scan_stamp
-        if newest is not None and stamp <= newest:
-            self.report(DiagnosticStatus.WARN, f'out-of-order scan dropped ({stamp} after '
-                        f'{newest})', stamp)
-            return
+        """Queue the scan until its pose is known (malformed or out-of-order: dropped)."""
+        validate_scan(msg, self.params.frame_id)
+        stamp = self.accept_stamp('scan', msg.header.stamp, allow_repeat=False)
         self.pending.append((stamp, msg, time.monotonic()))
         if len(self.pending) > self.params.max_pending_scans:
-            dropped = self.pending.popleft()[0]
-            self.report(DiagnosticStatus.WARN, 'scan dropped: no pose before '
-                        f'{self.params.max_pending_scans} newer scans', dropped)
+            self._drop_scan(self.pending.popleft()[0], 'queue_full', 'no pose before '
+                            f'{self.params.max_pending_scans} newer scans')
         self.process_pending()
 
     def process_pending(self):
@@ -290,15 +343,20 @@ class PerceptionNode(ManagedNode):
                 waited = time.monotonic() - arrival
                 if lookup.status == NOT_YET and waited <= self.params.odom_timeout:
                     return      # wait for odometry at or after the scan stamp
-                reason = {TOO_OLD: 'older than the odometry history',
-                          NO_EXACT_MATCH: 'no odometry with the same stamp (exact sync)',
-                          NOT_YET: 'stale odometry'}[lookup.status]
+                reason, text = {
+                    TOO_OLD: ('pose_too_old', 'older than the odometry history'),
+                    NO_EXACT_MATCH: ('no_exact_pose',
+                                     'no odometry with the same stamp (exact sync)'),
+                    NOT_YET: ('stale_odometry', 'stale odometry')}[lookup.status]
                 self.pending.popleft()
-                self.report(DiagnosticStatus.WARN, f'scan dropped: {reason}', stamp)
+                self._drop_scan(stamp, reason, text)
                 continue
             self.pending.popleft()
-            self.last_scan_stamp = stamp
             self.process_scan(stamp, msg, lookup.pose)
+
+    def _drop_scan(self, stamp, reason, text):
+        self.drops.count('scan', reason)
+        self.report(DiagnosticStatus.WARN, f'scan dropped: {text}', stamp)
 
     def process_scan(self, stamp, msg, pose):
         """Run the pipeline on one scan and publish every output with the scan stamp."""
@@ -306,7 +364,8 @@ class PerceptionNode(ManagedNode):
         try:
             result = self.pipeline.process(np.asarray(msg.ranges, dtype=float), angles, pose,
                                            stamp, msg.range_min, msg.range_max)
-        except ValueError as error:
+        except ValueError as error:     # the core's own checks, behind validate_scan
+            self.drops.count('scan', 'rejected_by_pipeline')
             self.report(DiagnosticStatus.ERROR, f'scan rejected: {error}', stamp)
             return
         header = Header(stamp=msg.header.stamp, frame_id=self.params.frame_id)
@@ -331,7 +390,7 @@ class PerceptionNode(ManagedNode):
 
     def report(self, level, message, stamp, values=None):
         """Publish one ``DiagnosticArray`` about the scan or odometry of ``stamp`` [s]."""
-        entries = {'stamp': float(stamp), **(values or {})}
+        entries = {'stamp': float(stamp), **(values or {}), **self.drops.values()}
         array_msg = DiagnosticArray()
         array_msg.header.stamp = self.get_clock().now().to_msg()
         array_msg.status = [make_status(NODE_NAME, level, message, entries)]

@@ -27,10 +27,13 @@ from sensor_msgs.msg import LaserScan, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from dlgp_cbf_ros.nodes.common import (declare_parameters, LATCHED_QOS, make_cloud, make_status,
-                                       ParamSpec, quaternion_from_yaw, read_twist, RELIABLE_QOS,
-                                       run_node, sec_to_stamp, SENSOR_PUB_QOS, stamp_to_sec,
-                                       twist_type)
+from dlgp_cbf_ros.nodes.clouds import make_cloud
+from dlgp_cbf_ros.nodes.managed import run_node
+from dlgp_cbf_ros.nodes.messages import (make_status, quaternion_from_yaw, sec_to_stamp,
+                                         stamp_to_sec)
+from dlgp_cbf_ros.nodes.parameters import declare_parameters, ParamSpec
+from dlgp_cbf_ros.nodes.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_PUB_QOS
+from dlgp_cbf_ros.nodes.twists import read_twist, twist_type
 from dlgp_cbf_ros.resources import world_path
 from dlgp_cbf_ros.sim.faults import Faults
 from dlgp_cbf_ros.sim.lidar import SIMULATED_INTENSITY

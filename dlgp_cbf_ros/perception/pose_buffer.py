@@ -29,7 +29,7 @@ def _blend(earlier, later, fraction):
 
 
 class PoseBuffer:
-    """Time-ordered odometry poses of the last ``history`` seconds.
+    """Time-ordered odometry poses of the last ``history`` seconds, at most ``max_poses``.
 
     Parameters
     ----------
@@ -38,11 +38,15 @@ class PoseBuffer:
     max_extrapolation : float
         A stamp at most this far past the newest pose is extrapolated at constant velocity; later
         stamps are refused (``NOT_YET``) [s]. 0 means never extrapolate.
+    max_poses : int
+        Bound on the poses kept, whatever their stamps (the oldest go first): memory stays
+        bounded when stamps come closer together than expected.
     """
 
-    def __init__(self, history=2.0, max_extrapolation=0.0):
+    def __init__(self, history=2.0, max_extrapolation=0.0, max_poses=10_000):
         self.history = history
         self.max_extrapolation = max_extrapolation
+        self.max_poses = max_poses
         self._stamps = []
         self._poses = []
 
@@ -50,6 +54,10 @@ class PoseBuffer:
     def newest_stamp(self):
         """Stamp of the newest pose [s], or None when empty."""
         return self._stamps[-1] if self._stamps else None
+
+    def __len__(self):
+        """Return the number of poses kept."""
+        return len(self._stamps)
 
     def add(self, stamp, pose):
         """Insert a pose; return False (and ignore it) if it is older than the newest one.
@@ -69,7 +77,8 @@ class PoseBuffer:
         else:
             self._stamps.append(float(stamp))
             self._poses.append(pose)
-        keep_from = bisect_left(self._stamps, stamp - self.history)
+        keep_from = max(bisect_left(self._stamps, stamp - self.history),
+                        len(self._stamps) - self.max_poses)
         del self._stamps[:keep_from], self._poses[:keep_from]
         return True
 

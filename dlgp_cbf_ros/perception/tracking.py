@@ -24,6 +24,10 @@ from scipy.optimize import linear_sum_assignment
 
 from dlgp_cbf_ros.perception.kalman import centre_noise, EllipseKalmanFilter, KalmanParams
 
+# Most circle fits a track keeps for the window test (the longest velocity_window, 10 s, at
+# 50 Hz scans; the default 1 s window at 10 Hz holds 11).
+MAX_WINDOW_SAMPLES = 500
+
 
 @dataclass(frozen=True)
 class TrackerParams:
@@ -153,7 +157,9 @@ class Track:
         self.unseen_time = 0.0      # [s] since the last measurement
         self.moving = False         # velocity significant at the last measurement
         self.std_at_update = centre_std(self.filter.centre_covariance)
-        self.window = deque()       # (time, centre (2,), noise (2, 2)) of recent circle fits
+        # (time, centre (2,), noise (2, 2)) of recent circle fits; bounded in count too, for
+        # stamps closer together than any sensor's.
+        self.window = deque(maxlen=MAX_WINDOW_SAMPLES)
         self._remember(measurement)
 
     def confirmed(self, confirm_hits):
