@@ -41,8 +41,9 @@ from dlgp_cbf_ros.campaign_stats import (campaign_statistics, format_statistics,
 from dlgp_cbf_ros.control.drivers import DRIVERS
 from dlgp_cbf_ros.control.planner import NOMINALS
 from dlgp_cbf_ros.engines import ENGINES, make_executor
-from dlgp_cbf_ros.launch_all import (BAG_DIR_NAME, BARRIER_OF_METHOD, merge_world_faults,
-                                     METHODS, PROFILES, run_name)
+from dlgp_cbf_ros.launch_all import BAG_DIR_NAME
+from dlgp_cbf_ros.launcher.parameters import merge_world_faults
+from dlgp_cbf_ros.launcher.stack import BARRIER_OF_METHOD, METHODS, PROFILES, run_name
 from dlgp_cbf_ros.worldgen import FAMILIES
 
 RUN_TIMEOUT_S = 1800.0

@@ -20,7 +20,7 @@ import sys
 import time
 
 from dlgp_cbf_ros.control.planner import NOMINALS
-from dlgp_cbf_ros.launch_all import METHODS, PROFILES, run_name
+from dlgp_cbf_ros.launcher.stack import METHODS, PROFILES, run_name
 from dlgp_cbf_ros.metrics import read_trajectory_csv
 from dlgp_cbf_ros.resources import world_path
 

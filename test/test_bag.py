@@ -17,6 +17,7 @@ import yaml
 
 from dlgp_cbf_ros import campaign, launch_all
 from dlgp_cbf_ros.bag import BagError, BagWriter, offered_qos, stack_topics, TYPESTORE
+from dlgp_cbf_ros.launcher import parameters
 from dlgp_cbf_ros.metrics import read_trajectory_csv
 from dlgp_cbf_ros.sim.world import load_world
 
@@ -238,7 +239,7 @@ def test_bag_arguments_are_checked_and_reach_the_simulator():
     bagged = launch_all.parse_args(['--world', str(SHORT_WORLD), '--bag', '--bag-points'])
     assert bagged.bag == launch_all.DEFAULT_BAG
     world = load_world(SHORT_WORLD)
-    sim_plain, sim_bagged = (launch_all.run_overrides(args, world)['sim_node']['ros__parameters']
+    sim_plain, sim_bagged = (parameters.run_overrides(args, world)['sim_node']['ros__parameters']
                              for args in (plain, bagged))
     # The simulator waits for the bag recorder's odom reader too, and publishes points for it.
     assert sim_bagged['min_odom_subscribers'] == sim_plain['min_odom_subscribers'] + 1

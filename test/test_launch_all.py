@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 
+from dlgp_cbf_ros.launcher import parameters
 from dlgp_cbf_ros.metrics import compute_metrics, read_trajectory_csv
 from dlgp_cbf_ros.sim.robot import MODELS
 from dlgp_cbf_ros.sim.world import load_world
@@ -145,9 +146,8 @@ def test_interrupt_shuts_the_stack_down_cleanly(tmp_path):
 
 def test_paper_profile_loads_the_published_perception_last_among_the_packaged_files():
     import yaml
-    from dlgp_cbf_ros import launch_all
-    default = launch_all.parameter_files('dlgp_cbf', 'default')
-    paper = launch_all.parameter_files('dlgp_cbf', 'paper')
+    default = parameters.parameter_files('dlgp_cbf', 'default')
+    paper = parameters.parameter_files('dlgp_cbf', 'paper')
     assert paper[:-1] == default
     assert paper[-1].name == 'profile_paper.yaml'
     perception = yaml.safe_load(paper[-1].read_text())['perception_node']['ros__parameters']

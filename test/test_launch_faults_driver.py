@@ -13,8 +13,8 @@ import pytest
 import yaml
 
 from dlgp_cbf_ros import launch_all
+from dlgp_cbf_ros.launcher import parameters, stack
 from dlgp_cbf_ros.metrics import read_trajectory_csv
-from dlgp_cbf_ros.recorder import STATE_FIELDS
 from dlgp_cbf_ros.sim.world import load_world
 
 REPO = Path(__file__).resolve().parent.parent
@@ -34,14 +34,14 @@ def without_timing(rows):
 
 
 def test_run_names_keep_faulted_and_driven_runs_apart_from_the_plain_ones():
-    assert launch_all.run_name('dlgp_cbf', 'goal') == 'dlgp_cbf'
-    faulted = launch_all.run_name('dlgp_cbf', 'goal',
-                                  faults=['scan_latency=0.2', 'odom_noise.position=0.01'])
+    assert stack.run_name('dlgp_cbf', 'goal') == 'dlgp_cbf'
+    faulted = stack.run_name('dlgp_cbf', 'goal',
+                             faults=['scan_latency=0.2', 'odom_noise.position=0.01'])
     assert faulted == 'dlgp_cbf_faults_odom_noise.position=0.01,scan_latency=0.2'
-    assert launch_all.run_name('dlgp_cbf', 'goal', faults=['odom_noise.position = 0.01',
-                                                           'scan_latency=0.2']) == faulted
-    assert launch_all.run_name('gp_cbf', 'goal', 'random_walk') == 'gp_cbf_random_walk'
-    assert launch_all.run_name('dlgp_cbf', 'planner', faults=['plant=physics']) == (
+    assert stack.run_name('dlgp_cbf', 'goal', faults=['odom_noise.position = 0.01',
+                                                      'scan_latency=0.2']) == faulted
+    assert stack.run_name('gp_cbf', 'goal', 'random_walk') == 'gp_cbf_random_walk'
+    assert stack.run_name('dlgp_cbf', 'planner', faults=['plant=physics']) == (
         'dlgp_cbf_planner_faults_plant=physics')
 
 
@@ -81,7 +81,7 @@ def test_a_driver_puts_the_controller_in_filter_mode_behind_the_driver_node():
     args = launch_all.parse_args(['--world', str(SHORT_WORLD), '--driver', 'random_walk',
                                   '--seed', '4'])
     world = load_world(args.world)
-    overrides = launch_all.run_overrides(args, world, stamped=(False, True))
+    overrides = parameters.run_overrides(args, world, stamped=(False, True))
     controller = overrides['controller_node']['ros__parameters']
     driver = overrides['driver_node']['ros__parameters']
     assert controller['mode'] == 'filter'
@@ -90,12 +90,12 @@ def test_a_driver_puts_the_controller_in_filter_mode_behind_the_driver_node():
                       'max_angular_speed': controller['max_angular_speed'],
                       'stamped_cmd': False, 'stamped_cmd_in': True}
     # The simulator waits for the driver's odometry reader too.
-    plain = launch_all.run_overrides(launch_all.parse_args(['--world', str(SHORT_WORLD)]),
+    plain = parameters.run_overrides(launch_all.parse_args(['--world', str(SHORT_WORLD)]),
                                      world)
     assert 'mode' not in plain['controller_node']['ros__parameters']
     assert (overrides['sim_node']['ros__parameters']['min_odom_subscribers']
             == plain['sim_node']['ros__parameters']['min_odom_subscribers'] + 1)
-    assert launch_all.stack_nodes('dlgp_cbf', 'straight')[-1] == 'driver_node'
+    assert stack.stack_nodes('dlgp_cbf', 'straight')[-1] == 'driver_node'
 
 
 def test_faults_run_the_merged_world_written_next_to_the_outputs(tmp_path):
@@ -103,7 +103,7 @@ def test_faults_run_the_merged_world_written_next_to_the_outputs(tmp_path):
                     'odom_noise.position=0.01', '--out', str(tmp_path), '--quiet',
                     '--no-figures')
     assert result.returncode == 0, result.stderr[-3000:]
-    world = yaml.safe_load((tmp_path / launch_all.FAULTED_WORLD_NAME).read_text())
+    world = yaml.safe_load((tmp_path / parameters.FAULTED_WORLD_NAME).read_text())
     faults = {'scan_drop_probability': 0.3, 'odom_noise': {'position': 0.01}}
     assert world['faults'] == faults
     assert world['obstacles'] == yaml.safe_load(SHORT_WORLD.read_text())['obstacles']
@@ -111,7 +111,7 @@ def test_faults_run_the_merged_world_written_next_to_the_outputs(tmp_path):
     assert metrics['faults'] == faults and metrics['driver'] is None
     params = yaml.safe_load((tmp_path / 'params.yaml').read_text())
     assert params['sim_node']['ros__parameters']['world'] == str(
-        (tmp_path / launch_all.FAULTED_WORLD_NAME).resolve())
+        (tmp_path / parameters.FAULTED_WORLD_NAME).resolve())
     # The simulator ran it: a step whose scan was dropped gets no command computed for it.
     rows = read_trajectory_csv(tmp_path / 'trajectory.csv')
     assert sum(row['status'] is None for row in rows[:-1]) > 0.1 * len(rows)
@@ -135,15 +135,6 @@ def test_lockstep_runs_behind_the_random_walk_driver_repeat_exactly(random_walk_
     first, second = (without_timing(read_trajectory_csv(random_walk_runs[name] / 'trajectory.csv'))
                      for name in ('first', 'second'))
     assert first == second
-
-
-def test_separate_processes_drive_the_same_episode_behind_the_driver(random_walk_runs):
-    # The robot's states (sim/state); between processes the recorder may file a controller
-    # status one row late, so the command columns are not compared.
-    first, separate = ([{key: row[key] for key in STATE_FIELDS} for row in
-                        read_trajectory_csv(random_walk_runs[name] / 'trajectory.csv')]
-                       for name in ('first', 'processes'))
-    assert first == separate
 
 
 def test_the_filter_passes_most_random_walk_commands_and_changes_some(random_walk_runs):

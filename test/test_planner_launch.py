@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from dlgp_cbf_ros import campaign, experiment, launch_all
+from dlgp_cbf_ros.launcher import parameters, stack
 from dlgp_cbf_ros.sim.robot import MODELS
 from dlgp_cbf_ros.sim.world import load_world
 
@@ -36,10 +37,10 @@ TIMING_KEYS = {'wall_time_s', 'mean_step_compute_ms', 'real_time_factor'}
 def test_launcher_passes_the_nominal_and_the_footprint_to_the_controller(nominal):
     args = launch_all.parse_args(['--world', str(SHORT_WORLD), '--nominal', nominal])
     world = load_world(args.world)
-    controller = launch_all.run_overrides(args, world)['controller_node']['ros__parameters']
+    controller = parameters.run_overrides(args, world)['controller_node']['ros__parameters']
     assert controller['nominal'] == nominal
     assert controller['footprint_radius'] == MODELS[world.robot.model].footprint_radius
-    assert launch_all.run_name('dlgp_cbf', nominal) == (
+    assert stack.run_name('dlgp_cbf', nominal) == (
         'dlgp_cbf' if nominal == 'goal' else 'dlgp_cbf_planner')
 
 

@@ -13,7 +13,7 @@ started) and records ``cmd_vel``, ``controller/status``, ``sim/state`` and ``clo
   0): its ``cmd_timeout`` replaces the missing commands by a stop, which the robot then follows
   at its acceleration limits.
 - with ``--respawn`` the killed process is started again ``--respawn-delay`` s after its death
-  (:class:`dlgp_cbf_ros.launch_all.Respawner`, as ``launch_all --respawn``; not the simulator),
+  (:class:`dlgp_cbf_ros.orchestration.Respawner`, as ``launch_all --respawn``; not the simulator),
   and the delay until the robot drives again (a ``controller/status`` other than ``stopped``
   with v > 0.05 m/s) is measured too.
 
@@ -51,6 +51,7 @@ import time
 
 from dlgp_cbf_ros import launch_all
 from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
+from dlgp_cbf_ros.launcher import orchestration, parameters, stack
 
 KILLABLE = ('perception_node', 'barrier_node', 'sim_node', 'controller_node')
 DRIVING_SPEED = 0.05  # [m/s] a command at least this fast counts as driving
@@ -149,7 +150,7 @@ def source_timeouts(victim, files):
 
     def value(node, module, name):
         default = next(spec.default for spec in module.PARAMETERS if spec.name == name)
-        return float(launch_all.parameter_value(files, node, name, default))
+        return float(parameters.parameter_value(files, node, name, default))
     constraint = value('controller_node', controller_node, 'constraint_timeout')
     return {'perception_node': value('barrier_node', barrier_node, 'input_timeout') + constraint,
             'barrier_node': constraint,
@@ -214,26 +215,26 @@ def run_kill(victim, world='paper', method='dlgp_cbf_plus', kill_at=3.0, respawn
     args = launch_all.parse_args(['--world', str(world), '--method', method, '--mode',
                                   'realtime', '--processes', '--out', str(work), '--quiet'])
     from dlgp_cbf_ros.sim.world import load_world
-    files = launch_all.parameter_files(args.method, args.profile)
-    files.append(launch_all.write_run_parameters(
-        work, launch_all.run_overrides(args, load_world(args.world))))
+    files = parameters.parameter_files(args.method, args.profile)
+    files.append(parameters.write_run_parameters(
+        work, parameters.run_overrides(args, load_world(args.world))))
     children = []
 
     def start(name):
         with open(work / f'{name}.log', 'a') as log:
-            return subprocess.Popen(launch_all.node_command(name, files), env=env,
+            return subprocess.Popen(orchestration.node_command(name, files), env=env,
                                     stdout=log, stderr=subprocess.STDOUT)
     context = rclpy.Context()
     rclpy.init(context=context)
-    observer = StackObserver(context, launch_all.command_types_stamped(files)[0])
-    respawner = (launch_all.Respawner(start, 1, respawn_delay, {}) if respawn else None)
+    observer = StackObserver(context, parameters.command_types_stamped(files)[0])
+    respawner = (orchestration.Respawner(start, 1, respawn_delay, {}) if respawn else None)
     try:
         with SingleThreadedExecutor(context=context) as executor:
             executor.add_node(observer.node)
-            for name in launch_all.stack_nodes(method)[1:]:
+            for name in stack.stack_nodes(method)[1:]:
                 children.append((name, start(name)))
-            launch_all.wait_for_chain(executor, observer.node, method, timeout)
-            launch_all.spin_for(executor, launch_all.CHAIN_SETTLE_S)
+            orchestration.wait_for_chain(executor, observer.node, method, timeout)
+            orchestration.spin_for(executor, orchestration.CHAIN_SETTLE_S)
             children.append(('sim_node', start('sim_node')))
             _spin_until(executor, lambda: (
                 True if observer.sim_time is not None and observer.sim_time >= kill_at
@@ -303,7 +304,7 @@ def main(argv=None):
     """Run the scenarios and print the table; returns the exit code."""
     parser = argparse.ArgumentParser(prog='kill_nodes', description=__doc__.split('\n')[0])
     parser.add_argument('--world', default='paper')
-    parser.add_argument('--method', default='dlgp_cbf_plus', choices=launch_all.METHODS)
+    parser.add_argument('--method', default='dlgp_cbf_plus', choices=stack.METHODS)
     parser.add_argument('--nodes', nargs='+', default=list(KILLABLE), choices=KILLABLE)
     parser.add_argument('--kill-at', type=float, default=3.0, help='sim time of the kill [s]')
     parser.add_argument('--respawn', action='store_true',
