@@ -11,6 +11,7 @@ import os
 import pytest
 
 from dlgp_cbf_ros.domain import reserve_domain_id
+from dlgp_cbf_ros.sim.simulator import Simulator
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 if 'DLGP_TEST_DOMAIN_ID' not in os.environ:
@@ -74,3 +75,16 @@ def spin():
     require_localhost_discovery()
     from dlgp_cbf_ros.nodes.managed import spin_until
     return spin_until
+
+
+@pytest.fixture
+def make_sim():
+    """Build simulators with ``make(world, **kwargs)``; every one is closed after the test."""
+    created = []
+
+    def make(world, **kwargs):
+        created.append(Simulator(world, **kwargs))
+        return created[-1]
+    yield make
+    for sim in created:
+        sim.close()

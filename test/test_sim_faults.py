@@ -35,18 +35,6 @@ def straight_world(faults=None, obstacles=(), sensor=None):
     return world_from_dict(data, source='test.yaml')
 
 
-@pytest.fixture
-def make_sim():
-    created = []
-
-    def make(world, **kwargs):
-        created.append(Simulator(world, **kwargs))
-        return created[-1]
-    yield make
-    for sim in created:
-        sim.close()
-
-
 def drive(sim, commands):
     """Step through ``commands`` [(v, w)]; return the true (x, y, yaw, v, w) after each step."""
     trace = []

@@ -16,18 +16,6 @@ def straight_world(obstacles=(), time_limit=30.0, goal=(20.0, 0.0)):
         'goal': list(goal), 'time_limit': time_limit, 'obstacles': list(obstacles)})
 
 
-@pytest.fixture
-def make_sim():
-    created = []
-
-    def make(world, **kwargs):
-        created.append(Simulator(world, **kwargs))
-        return created[-1]
-    yield make
-    for sim in created:
-        sim.close()
-
-
 def test_odometry_integrates_commands_under_the_limits(make_sim):
     sim = make_sim(straight_world())
     for _ in range(20):  # 2 s at a command above the 0.8 m/s cap

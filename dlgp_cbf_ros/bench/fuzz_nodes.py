@@ -240,6 +240,15 @@ def _bad_float(rng):
     return float(rng.choice([math.nan, math.inf, -math.inf]))
 
 
+def _add_stamp_cases(table, topic, make):
+    """Add a builder ``(rng, t) -> Case`` for each of ``STAMP_CASES`` to ``table``.
+
+    ``make(stamp)`` builds the valid message of ``topic``.
+    """
+    for name in STAMP_CASES:
+        table[name] = (lambda n: lambda rng, t: _stamp_case(n, topic, make, rng, t))(name)
+
+
 def _stamp_case(name, topic, make, rng, t):
     """Build the stamp case ``name``; ``make(stamp)`` builds the valid message."""
     valid_now = make(_stamp(t))
@@ -317,9 +326,7 @@ def odometry_cases(topic, world_frame_check=True):
         'twist_nan': mutate(twist_nan, None),
         'child_frame_odd': mutate(child_frame_odd, None),
     }
-    for name in STAMP_CASES:
-        table[name] = (lambda n: lambda rng, t: _stamp_case(
-            n, topic, lambda stamp: odometry(stamp), rng, t))(name)
+    _add_stamp_cases(table, topic, odometry)
     return _named(table)
 
 
@@ -409,10 +416,7 @@ def scan_cases(topic='scan'):
         'frame_other_sensor': mutate(frame_other_sensor, None),
         'intensities_length_mismatch': mutate(intensities_mismatch, None),
     }
-    for name in STAMP_CASES:
-        table[name] = (lambda n: lambda rng, t: _stamp_case(
-            n, topic, lambda stamp: laser_scan(stamp, np.random.default_rng(1)), rng,
-            t))(name)
+    _add_stamp_cases(table, topic, lambda stamp: laser_scan(stamp, np.random.default_rng(1)))
     return _named(table)
 
 
@@ -551,10 +555,8 @@ def cloud_cases(topic, make_columns, value_fields, bounded_fields, frame_expect=
         'frame_other': mutate(frame_other, frame_expect),
     }
     table.update(extra or {})
-    for name in STAMP_CASES:
-        table[name] = (lambda n: lambda rng, t: _stamp_case(
-            n, topic, lambda stamp: cloud(stamp, make_columns(np.random.default_rng(2))), rng,
-            t))(name)
+    _add_stamp_cases(table, topic,
+                     lambda stamp: cloud(stamp, make_columns(np.random.default_rng(2))))
     return _named(table)
 
 
@@ -658,10 +660,8 @@ def map_cases(topic):
         'frame_map': mutate(frame_map, 'wrong_frame'),
         'values_out_of_0_100': mutate(values_odd, None),
     }
-    for name in STAMP_CASES:
-        table[name] = (lambda n: lambda rng, t: _stamp_case(
-            n, topic, lambda stamp: occupancy_grid(stamp, np.random.default_rng(3)), rng,
-            t))(name)
+    _add_stamp_cases(table, topic,
+                     lambda stamp: occupancy_grid(stamp, np.random.default_rng(3)))
     return _named(table)
 
 

@@ -13,9 +13,9 @@ started) and records ``cmd_vel``, ``controller/status``, ``sim/state`` and ``clo
   0): its ``cmd_timeout`` replaces the missing commands by a stop, which the robot then follows
   at its acceleration limits.
 - with ``--respawn`` the killed process is started again ``--respawn-delay`` s after its death
-  (:class:`dlgp_cbf_ros.orchestration.Respawner`, as ``launch_all --respawn``; not the simulator),
-  and the delay until the robot drives again (a ``controller/status`` other than ``stopped``
-  with v > 0.05 m/s) is measured too.
+  (:class:`dlgp_cbf_ros.launcher.orchestration.Respawner`, as ``launch_all --respawn``; not the
+  simulator), and the delay until the robot drives again (a ``controller/status`` other than
+  ``stopped`` with v > 0.05 m/s) is measured too.
 
 ``longest sim pause`` is the longest wall time between two ``sim/state`` messages from the kill
 to the end of the measurement (the simulator steps every 0.1 s): when it exceeds the
@@ -265,15 +265,7 @@ def run_kill(victim, world='paper', method='dlgp_cbf_plus', kill_at=3.0, respawn
                 result.longest_sim_pause = observer.longest_pause(killed_wall)
         return result
     finally:
-        for _, process in children:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for _, process in children:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        orchestration.stop_processes(children)
         observer.node.destroy_node()
         context.try_shutdown()
         if scratch is not None:

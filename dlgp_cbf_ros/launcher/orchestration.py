@@ -114,6 +114,22 @@ def node_command(name, files):
     return [sys.executable, '-m', f'dlgp_cbf_ros.nodes.{name}'] + ros_arguments(files)
 
 
+def stop_processes(children, timeout=10.0):
+    """Interrupt every live child process (SIGINT), then wait for it; kill it after ``timeout``.
+
+    ``children`` holds ``(name, subprocess.Popen)`` pairs; ``timeout`` [s] per process.
+    """
+    for _, process in children:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for _, process in children:
+        try:
+            process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
 class Respawner:
     """``--respawn``: start a node process that died again, after ``delay`` s of wall time.
 
@@ -257,15 +273,7 @@ def run_as_processes(args, files, recorder_holder, env, bag=None, restarts=None)
             spin_episode(executor, recorder, args.stall_timeout, children, respawner)
         return recorder
     finally:
-        for _, process in children:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for _, process in children:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        stop_processes(children)
         if recorder is not None:
             recorder.destroy_node()
         context.try_shutdown()
