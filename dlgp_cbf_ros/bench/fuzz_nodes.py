@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
+
 # Counts per (target, topic) in the normal test run and in the full run.
 TEST_COUNT = 60
 FULL_COUNT = 1000
@@ -1154,7 +1156,9 @@ def main(args=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--outcomes', action='store_true', help='also print the case table')
     options = parser.parse_args(args)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # The caller's ROS_DOMAIN_ID, else a domain of its own; confined to this machine.
+    os.environ.update(localhost_environment(os.environ.get('ROS_DOMAIN_ID')
+                                            or reserve_domain_id()))
     if os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] != 'LOCALHOST':
         sys.exit('ROS_AUTOMATIC_DISCOVERY_RANGE must be LOCALHOST')
     start = time.monotonic()
