@@ -18,6 +18,9 @@ controller_node:
     odom_timeout: 0.5
     constraint_timeout: 0.5
     cmd_in_timeout: 0.5
+    # Filter mode: slow_down keeps the teleop direction and lowers the speed (stops at the
+    # margin); minimal_deviation is the QP of goal mode (may swerve).
+    filter_policy: slow_down
     # Nominal command: goal = the paper's go-to-goal (Table I); planner = follow a path planned
     # on map_topic (launch_all --nominal planner; dlgp_cbf_ros/control/planner.py).
     nominal: goal

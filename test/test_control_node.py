@@ -197,6 +197,25 @@ def test_filter_mode_modifies_an_unsafe_command(harness_factory, spin):
     assert status['status'] == 'solved'
 
 
+@pytest.mark.parametrize('policy', ['slow_down', 'minimal_deviation'])
+def test_filter_policy_slow_down_keeps_the_heading_minimal_deviation_turns(
+        harness_factory, spin, policy):
+    harness = harness_factory(mode='filter', filter_policy=policy)
+    msg = Twist()
+    msg.linear.x = 0.2
+    harness.cmd_in.publish(msg)
+    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    # A wall ahead seen at an angle, 0.25 m beyond the margin.
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0], {'h': 0.25, 'grad': [-0.8, 0.6], 'dh_dt': 0.0})
+    harness.wait_commands(spin, 1)
+    twist = harness.commands[-1].twist
+    if policy == 'slow_down':
+        assert twist.angular.z == 0.0 and 0.0 < twist.linear.x < 0.2
+        assert 'slowed down to' in harness.last_status()['reason']
+    else:
+        assert abs(twist.angular.z) > 0.5
+
+
 def test_non_finite_twist_is_rejected_and_the_robot_stops(harness_factory, spin):
     harness = harness_factory(mode='filter')
     msg = Twist()

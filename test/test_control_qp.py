@@ -197,3 +197,108 @@ def test_braking_in_a_reachable_box_that_excludes_the_stop_slows_down_as_fast_as
     _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5), box)
     assert status.status == FALLBACK
     assert (status.v, status.w) == pytest.approx((0.5, 0.6))
+
+
+# --- slow_down filter policy -----------------------------------------------------------------
+
+def command_direction(u):
+    return u / np.hypot(*u)
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta=angles, ux=finite, uy=finite, h=st.floats(-0.5, 2.0), gx=finite, gy=finite,
+       dh_dt=finite)
+def test_slow_down_returns_the_nominal_scaled_by_the_largest_admissible_factor(
+        theta, ux, uy, h, gx, gy, dh_dt):
+    assume(np.hypot(ux, uy) > 1e-3 and np.hypot(gx, gy) > 1e-3)
+    qp = CBFQP(WIDE_LIMITS, L, ALPHA)
+    u_nom = np.array([ux, uy])
+    constraint = (h, np.array([gx, gy]), dh_dt)
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, theta], u_nom, constraint)
+    condition = lambda u: np.array([gx, gy]) @ u + dh_dt + ALPHA * h  # noqa: E731
+    scale = np.hypot(*u_safe) / np.hypot(*u_nom)
+    assert 0.0 <= scale <= 1.0 + 1e-12
+    if scale > 0.0:
+        np.testing.assert_allclose(command_direction(u_safe), command_direction(u_nom),
+                                   atol=1e-9)
+    if status.status == SOLVED:
+        assert condition(u_safe) >= -1e-9
+        # Largest: a slightly larger scale (if any is left) violates the barrier.
+        if scale < 1.0 - 1e-9:
+            assert condition(min(1.0, scale + 1e-6) * u_nom) < 0.0
+    else:
+        assert status.status == RELAXED
+        # Neither a stop nor the full command satisfies it: the scale is the least violating.
+        assert condition(np.zeros(2)) < 0.0 and condition(u_nom) < 0.0
+        assert condition(u_safe) >= max(condition(np.zeros(2)), condition(u_nom)) - 1e-12
+        assert status.slack == pytest.approx(-condition(u_safe), abs=1e-9)
+
+
+def test_slow_down_stops_straight_at_the_margin_where_minimal_deviation_swerves():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    # Driving straight at a wall ahead (grad h points back, toward -x), at the margin: h = 0.
+    state, u_nom = [0.0, 0.0, 0.0], np.array([0.8, 0.0])
+    at_margin = (0.0, np.array([-1.0, 0.0]), 0.0)
+    slowed, status = qp.certify_slow_down(state, u_nom, at_margin)
+    assert np.allclose(slowed, 0.0) and status.status == SOLVED
+    assert 'slowed down to 0 %' in status.reason
+    # Further out the approach speed is what alpha allows: alpha * h / |grad h| toward the wall.
+    far = (1.0, np.array([-1.0, 0.0]), 0.0)
+    slowed, status = qp.certify_slow_down(state, u_nom, far)
+    np.testing.assert_allclose(slowed, [ALPHA * 1.0, 0.0], atol=1e-12)
+    # A wall seen at an angle: the minimal-deviation QP keeps speed by going sideways along
+    # it, slow_down keeps the commanded heading.
+    oblique = (1.0, np.array([-0.8, 0.6]), 0.0)
+    swerved, _ = qp.certify(state, u_nom, oblique)
+    slowed, _ = qp.certify_slow_down(state, u_nom, oblique)
+    assert swerved[1] > 0.1 and np.hypot(*swerved) > 2.0 * np.hypot(*slowed)
+    assert slowed[1] == 0.0 and 0.0 < slowed[0] < 0.8
+
+
+def test_slow_down_passes_an_admissible_command_unchanged():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    u_nom = np.array([0.3, 0.1])
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], u_nom,
+                                          (1.0, np.array([1.0, 0.0]), 0.0))
+    assert np.array_equal(u_safe, u_nom)
+    assert (status.status, status.deviation, status.reason) == (SOLVED, 0.0, '')
+
+
+def test_slow_down_scales_a_command_beyond_the_limits_into_them():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], np.array([1.6, 0.0]), None)
+    np.testing.assert_allclose(u_safe, [0.8, 0.0])
+    assert status.v == pytest.approx(0.8) and status.status == SOLVED
+
+
+def test_slow_down_inside_the_margin_stops_rather_than_driving_on():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    # h < 0 and the command leads further in: no scale satisfies the row, a stop violates least.
+    inside = (-0.2, np.array([-1.0, 0.0]), 0.0)
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], np.array([0.5, 0.0]), inside)
+    assert np.allclose(u_safe, 0.0)
+    assert status.status == RELAXED and status.slack == pytest.approx(ALPHA * 0.2)
+    # A command leading out keeps its full speed (the largest scale violates least).
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, math.pi], np.array([-0.05, 0.0]), inside)
+    np.testing.assert_allclose(u_safe, [-0.05, 0.0])
+
+
+def test_slow_down_uses_the_qp_when_no_scaled_command_is_reachable():
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    # Turning hard left, the driver now asks for a hard right: one step of angular
+    # acceleration cannot reach any scale of it.
+    bounds = PAPER_LIMITS.reachable((0.2, 2.0), 1.0, 4.0, 0.1)
+    u_nom = np.array([0.2, -0.2])
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], u_nom, None, bounds)
+    assert 'no slower command of this direction is reachable' in status.reason
+    assert bounds.w_min - 1e-9 <= status.w <= bounds.w_max + 1e-9
+
+
+@pytest.mark.parametrize('state, u_nom, constraint', [
+    ([0.0, 0.0], [0.1, 0.0], None),
+    ([0.0, 0.0, 0.0], [math.nan, 0.0], None),
+    ([0.0, 0.0, 0.0], [0.1, 0.0], (math.inf, [1.0, 0.0], 0.0)),
+])
+def test_slow_down_rejects_invalid_inputs_with_value_error(state, u_nom, constraint):
+    with pytest.raises(ValueError):
+        CBFQP(PAPER_LIMITS, L, ALPHA).certify_slow_down(state, u_nom, constraint)

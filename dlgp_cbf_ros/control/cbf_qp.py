@@ -22,6 +22,11 @@ When u_nom already satisfies every row it is the solution and is returned unchan
 calling the solver. If OSQP does not converge (after one cold retry), the command is a stop
 (u = 0), status ``fallback``.
 
+That is the ``minimal_deviation`` filter policy. :meth:`CBFQP.certify_slow_down` is the
+``slow_down`` policy: the nominal command scaled by the largest s in [0, 1] that satisfies the
+same rows, so it keeps its direction and only slows down (no solver needed: each row is linear
+in s).
+
 OSQP is set up once with a dense 4 x 3 constraint pattern whose entries are all stored, including
 the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by position in the stored
 pattern, so a dropped explicit zero would shift every later value. Each step updates q, A, l, u
@@ -30,7 +35,7 @@ and warm-starts from the previous solution.
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -216,6 +221,20 @@ def _nearly_converged(result):
             and result.info.prim_res <= NEAR_RESIDUAL and result.info.dual_res <= NEAR_RESIDUAL)
 
 
+def _scale_interval(low, high, rate, row_low, row_high):
+    """Narrow the scale interval [low, high] to the s with row_low <= s * rate <= row_high.
+
+    Returns an empty interval (low > high) when no s qualifies.
+    """
+    if rate > 0.0:
+        return max(low, row_low / rate), min(high, row_high / rate)
+    if rate < 0.0:
+        return max(low, row_high / rate), min(high, row_low / rate)
+    if row_low <= 0.0 <= row_high:
+        return low, high
+    return 1.0, 0.0
+
+
 def validate_constraint(constraint):
     """Return ``constraint`` as a :class:`BarrierConstraint` of finite floats, or None.
 
@@ -351,6 +370,52 @@ class CBFQP:
             status, reason = SOLVED, 'barrier or speed limits active'
         return u_safe, self._status((v, w), u_safe, u_nom, constraint, status, iterations,
                                     solve_time, reason)
+
+    def certify_slow_down(self, state, u_nom, constraint, bounds=None):
+        """Return ``s * u_nom`` with the largest speed scale s in [0, 1] the rows admit.
+
+        The ``slow_down`` filter policy (Nav2's collision monitor slows down the same way): the
+        command keeps its direction and curvature, only its speed falls, down to a stop at the
+        margin. Each row (barrier, v, L w) is linear in s, so the admissible scales are an
+        interval; the largest one is returned. When the barrier admits no scale within the
+        limits (the robot is already inside the margin and backing off is not in the command's
+        direction) the scale that violates it least is returned, status ``relaxed``. When the
+        narrowed ``bounds`` admit no scale at all (acceleration limits exclude every command of
+        this direction in one step) the answer is :meth:`certify`'s, and the reason says so.
+
+        Parameters and returns as :meth:`certify`.
+        """
+        theta = validate_pose(state)[2]
+        u_nom = finite_array(u_nom, (2,), 'u_nom')
+        constraint = validate_constraint(constraint)
+        normal, bound = self._barrier_row(constraint)
+        box = self.limits.bounds() if bounds is None else bounds
+        v_nom, w_nom = to_unicycle(u_nom, theta, self.distance)
+        low, high = 0.0, 1.0
+        for rate, row_low, row_high in ((v_nom, box.v_min, box.v_max),
+                                        (w_nom, box.w_min, box.w_max)):
+            low, high = _scale_interval(low, high, rate, row_low, row_high)
+        if low > high:
+            u_safe, status = self.certify(state, u_nom, constraint, bounds)
+            return u_safe, replace(status, reason='slow_down: no slower command of this '
+                                   'direction is reachable; minimal deviation: ' + status.reason)
+        approach = float(normal @ u_nom)
+        barrier_low, barrier_high = _scale_interval(low, high, approach, bound, math.inf)
+        if barrier_low <= barrier_high:
+            scale, status = barrier_high, SOLVED
+        else:
+            # Least violation of approach * s >= bound over [low, high].
+            scale, status = (high if approach > 0.0 else low), RELAXED
+        u_safe = scale * u_nom
+        if scale == 1.0:
+            reason = ''
+        elif status == SOLVED:
+            reason = f'slowed down to {100.0 * scale:.0f} % of the commanded speed'
+        else:
+            reason = ('inside the margin and the command does not lead out: slowed down to '
+                      f'{100.0 * scale:.0f} %')
+        return u_safe, self._status((scale * v_nom, scale * w_nom), u_safe, u_nom, constraint,
+                                    status, 0, 0.0, reason)
 
     def _barrier_row(self, constraint):
         """Normalised barrier row ``(n, b)`` meaning n . u >= b (b = -inf without constraint).

@@ -1,7 +1,9 @@
 """Safety controller node: CBF-QP (DLGP-CBF or GP-CBF barrier) or MPC-DCBF, goal or filter mode.
 
 Goal mode drives to ``goal`` (parameter) or the last ``goal_pose``; filter mode makes any
-``cmd_vel_in`` (teleop, Nav2) safe, like Nav2's collision monitor. Exact sync pairs odometry and
+``cmd_vel_in`` (teleop, Nav2) safe, like Nav2's collision monitor: by default
+(``filter_policy: slow_down``) by lowering its speed in the commanded direction, or with the
+goal mode's QP (``minimal_deviation``), which may swerve. Exact sync pairs odometry and
 constraint (MPC-DCBF: tracked obstacles) by identical stamps and publishes one command per pair;
 latest sync computes at every constraint (MPC-DCBF: every odometry) with the newest inputs. A
 watchdog commands zero velocity when an input is older than its timeout; in latest sync with
@@ -56,6 +58,7 @@ from dlgp_cbf_ros.nodes.twists import make_twist, read_twist, twist_type
 CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
 STOPPED = 'stopped'
+FILTER_POLICIES = ('slow_down', 'minimal_deviation')
 CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 # Unmatched stamps kept while waiting for their partner (a few seconds of messages); also the
 # bound on the planning inputs kept and on the steps waiting for their map.
@@ -76,6 +79,10 @@ PARAMETERS = (
               choices=('goal', 'filter')),
     ParamSpec('sync_mode', 'exact', 'exact: one command per stamp-matched input pair; latest: '
               'compute with the newest inputs', choices=('exact', 'latest')),
+    ParamSpec('filter_policy', 'slow_down', 'filter mode: slow_down keeps the direction of '
+              'cmd_vel_in and only lowers its speed, to a stop at the margin; '
+              'minimal_deviation: the command closest to cmd_vel_in that the barrier admits '
+              '(the QP of goal mode; may swerve)', choices=FILTER_POLICIES),
     ParamSpec('stamped_cmd', False, 'publish cmd_vel as TwistStamped instead of Twist'),
     ParamSpec('stamped_cmd_in', False, 'expect cmd_vel_in as TwistStamped instead of Twist'),
     ParamSpec('leading_point_distance', 0.1, 'L of the virtual leading point (same as the '
@@ -678,7 +685,9 @@ class ControllerNode(ManagedNode):
                 nominal = self.nominal.command(point, self.goal)
             u_nom = nominal.u
             reason_prefix = 'goal reached; ' if nominal.reached else ''
-        u_safe, status = self.qp.certify(pose, u_nom, barrier, self.command_bounds(stamp))
+        certify = (self.qp.certify_slow_down
+                   if p.mode == 'filter' and p.filter_policy == 'slow_down' else self.qp.certify)
+        u_safe, status = certify(pose, u_nom, barrier, self.command_bounds(stamp))
         self.counters['relaxed'] += status.status == RELAXED
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
