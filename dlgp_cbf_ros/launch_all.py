@@ -1,8 +1,9 @@
 r"""Launch the whole stack for one episode and record it (sim, perception, barrier, controller).
 
 ROS 2 ``launch`` is not available as a wheel, so this script is the launcher. By default every
-node runs in this process on one ``SingleThreadedExecutor`` (the stock multi-threaded executor
-nearly stalls in message chains on this rclpy); ``--processes`` starts each node as its own
+node runs in this process on one executor, rclpy's ``EventsExecutor`` (``--ros-executor single``:
+the ``SingleThreadedExecutor``; the stock multi-threaded executor nearly stalls in message
+chains on this rclpy); ``--processes`` starts each node as its own
 process with the same topics and parameters instead (``--respawn``: a node process that dies
 is started again). ``--driver`` puts a scripted reckless driver in front of the controller,
 which then runs in filter mode; ``--faults`` injects simulator faults.
@@ -34,7 +35,8 @@ from dlgp_cbf_ros.bag import BagError, BagWriter, stack_topics
 from dlgp_cbf_ros.control.drivers import DRIVERS
 from dlgp_cbf_ros.control.planner import NOMINALS
 from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
-from dlgp_cbf_ros.launcher.orchestration import LaunchError, run_as_processes, run_in_process
+from dlgp_cbf_ros.launcher.orchestration import (LaunchError, ROS_EXECUTORS, run_as_processes,
+                                                 run_in_process)
 from dlgp_cbf_ros.launcher.parameters import (FAULTED_WORLD_NAME, command_types_stamped,
                                               merge_world_faults, parameter_files, run_overrides,
                                               write_run_parameters)
@@ -70,6 +72,10 @@ def parse_args(argv):
     parser.add_argument('--params', type=Path, action='append', default=[],
                         help='extra ROS parameter YAML, applied last (repeatable)')
     parser.add_argument('--processes', action='store_true', help='one process per node')
+    parser.add_argument('--ros-executor', default='events', choices=ROS_EXECUTORS,
+                        help="executor of this process's nodes: events (rclpy's "
+                             'EventsExecutor, the faster) or single (SingleThreadedExecutor); '
+                             'lockstep results are the same')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID (default: a free one reserved on this machine)')
     parser.add_argument('--stall-timeout', type=float, default=30.0,

@@ -91,11 +91,13 @@ def test_metrics_agree_with_the_trajectory_csv(runs, method):
     assert all(r['status'] is not None for r in rows[:-1])
 
 
-def test_same_seed_gives_the_same_episode(tmp_path):
-    outputs = [tmp_path / 'first', tmp_path / 'second']
+def test_same_seed_gives_the_same_episode_on_either_ros_executor(tmp_path):
+    # The default EventsExecutor, then the stock SingleThreadedExecutor: bit for bit the same.
+    outputs = [tmp_path / 'events', tmp_path / 'single']
     for out in outputs:
         result = launch('--world', str(CROSSING_WORLD), '--method', 'dlgp_cbf', '--seed', '0',
-                        '--out', str(out), '--quiet', '--no-figures')
+                        '--ros-executor', out.name, '--out', str(out), '--quiet',
+                        '--no-figures')
         assert result.returncode == 0, result.stderr[-3000:]
     first, second = (json.loads((out / 'metrics.json').read_text()) for out in outputs)
     assert {k: v for k, v in first.items() if k not in TIMING_KEYS} == \

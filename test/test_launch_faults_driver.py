@@ -146,15 +146,35 @@ def test_the_filter_passes_most_random_walk_commands_and_changes_some(random_wal
     assert rows[0]['status'] == 'solved'
 
 
-def test_the_filter_steers_a_straight_driver_around_the_obstacle(tmp_path):
+def straight_driver_run(out, policy):
+    """DLGP-CBF+ filtering the straight driver on the short world with ``filter_policy``."""
+    params = out / 'policy.yaml'
+    out.mkdir(parents=True, exist_ok=True)
+    params.write_text(yaml.safe_dump(
+        {'controller_node': {'ros__parameters': {'filter_policy': policy}}}))
     result = launch('--world', str(SHORT_WORLD), '--method', 'dlgp_cbf_plus', '--driver',
-                    'straight', '--out', str(tmp_path), '--quiet', '--no-figures')
+                    'straight', '--params', str(params), '--out', str(out), '--quiet',
+                    '--no-figures')
     assert result.returncode == 0, result.stderr[-3000:]
-    metrics = json.loads((tmp_path / 'metrics.json').read_text())
+    metrics = json.loads((out / 'metrics.json').read_text())
     assert not metrics['collided'] and metrics['min_clearance_m'] > 0.0
-    rows = read_trajectory_csv(tmp_path / 'trajectory.csv')
+    return metrics, read_trajectory_csv(out / 'trajectory.csv')
+
+
+def test_slow_down_stops_a_straight_driver_in_front_of_the_obstacle_on_its_line(tmp_path):
+    metrics, rows = straight_driver_run(tmp_path, 'slow_down')
+    # The cylinder (radius 0.4 m at (2.5, 0.3)) is on the driven line: the robot keeps the
+    # line, slows down and comes to rest in front of it.
+    assert max(row['v'] for row in rows) == pytest.approx(0.8)
+    assert max(abs(row['y']) for row in rows) < 1e-6
+    assert abs(rows[-1]['v']) < 0.01 and rows[-1]['x'] < 2.5 - 0.4
+    assert 0.0 < metrics['filter_passthrough_fraction'] < 1.0
+
+
+def test_minimal_deviation_steers_a_straight_driver_around_the_obstacle(tmp_path):
+    metrics, rows = straight_driver_run(tmp_path, 'minimal_deviation')
     # Full speed straight ahead asked for all along: passed unchanged in the open, turned away
-    # from the cylinder (radius 0.4 m at (2.5, 0.3), on the straight line) near it.
+    # from the cylinder near it.
     assert max(row['v'] for row in rows) == pytest.approx(0.8)
     assert rows[-1]['x'] > 2.9 and max(-row['y'] for row in rows) > 0.5
     assert 0.0 < metrics['filter_passthrough_fraction'] < 1.0

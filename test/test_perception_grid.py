@@ -61,3 +61,11 @@ def test_cells_are_row_major_from_the_bottom_left_corner():
     grid = occupancy.as_array()
     assert grid.shape == (10, 10) and grid.sum() == 4
     assert grid[0, 0] == grid[0, 9] == grid[9, 0] == grid[3, 3] == 1
+
+
+@pytest.mark.parametrize('eps, min_samples', [(0.0, 4), (-0.5, 4), (float('nan'), 4),
+                                              (0.5, 0), (0.5, 2.5)])
+def test_clustering_rejects_a_bad_neighbourhood_with_value_error(eps, min_samples):
+    from dlgp_cbf_ros.perception.clustering import cluster_cells
+    with pytest.raises(ValueError, match='DBSCAN needs'):
+        cluster_cells(np.zeros((3, 2)), eps, min_samples, 3.0, 500, (-1.0, -1.0, 1.0, 1.0))

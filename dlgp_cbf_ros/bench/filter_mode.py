@@ -8,7 +8,7 @@ the robot, to let it through. This benchmark measures both in lockstep episodes
 
 - **stop**: the robot starts 3 m (surface to robot centre) in front of a 4 m wall or of a
   cylinder of radius 0.3 m, the driver asks for ``v`` = 0.2, 0.4, 0.6 or 0.8 m/s straight on.
-  Reported: the clearance (robot footprint to surface) at the end of the 30 s episode, whether
+  Reported: the clearance (robot footprint to surface) at the end of the 40 s episode, whether
   the robot stopped there (speed < 0.01 m/s), the largest sideways offset and heading change
   (a swerve), collisions;
 - **gap**: a wall with a 1.0 m opening (surface to surface) centred on the robot's line, the
@@ -46,7 +46,7 @@ WALL_THICKNESS = 0.1  # [m]
 WALL_LENGTH = 4.0  # [m]
 CYLINDER_RADIUS = 0.3  # [m]
 GAP_WIDTH = 1.0  # opening, surface to surface [m]
-EPISODE_TIME = 30.0  # [s]
+EPISODE_TIME = 40.0  # [s]
 STOP_SPEEDS = (0.2, 0.4, 0.6, 0.8)  # [m/s]
 GAP_SPEEDS = (0.4, 0.8)  # [m/s]
 # Below this speed at the end of the episode the robot has stopped [m/s].

@@ -21,8 +21,28 @@ BAG_POLL_S = 0.005
 BAG_QUIET_S = 0.2
 
 
+# --ros-executor: the executor spinning the nodes of this process. ``events`` is rclpy's
+# EventsExecutor (rclpy.experimental): it reacts to each ready entity instead of rebuilding a
+# wait set of every subscription, timer, service and QoS event handler of every node per
+# callback (the stock executor's wait-set upkeep was about a third of the episode's CPU time in
+# one process; docs/design.md, Episode speed); same callbacks, same lockstep results.
+# ``single``: the stock SingleThreadedExecutor.
+ROS_EXECUTORS = ('events', 'single')
+
+
 class LaunchError(Exception):
     """The stack could not run to the end of the episode (crash, stall)."""
+
+
+def make_executor(kind, context):
+    """Return a new executor of ``kind`` (one of :data:`ROS_EXECUTORS`) on ``context``."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f'unknown ROS executor {kind!r}, expected one of {ROS_EXECUTORS}')
 
 
 def wait_for_chain(executor, node, method, timeout, driver=None):
@@ -212,7 +232,6 @@ def run_in_process(args, files, recorder_holder, bag=None):
     ``bag``: a :class:`dlgp_cbf_ros.bag.BagWriter` that records every topic, or None.
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     context = rclpy.Context()
     rclpy.init(args=ros_arguments(files), context=context)
     nodes = []
@@ -224,7 +243,7 @@ def run_in_process(args, files, recorder_holder, bag=None):
         with bag_recording(context, bag):
             for name in stack_nodes(args.method, args.driver):
                 nodes.append(factories[name](context=context))
-            with SingleThreadedExecutor(context=context) as executor:
+            with make_executor(args.ros_executor, context) as executor:
                 for node in nodes:
                     executor.add_node(node)
                 spin_episode(executor, recorder, args.stall_timeout)
@@ -242,7 +261,6 @@ def run_as_processes(args, files, recorder_holder, env, bag=None, restarts=None)
     ``restarts`` (a dict) receives the restarts per node.
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     children = []
     context = rclpy.Context()
     rclpy.init(args=ros_arguments(files), context=context)
@@ -259,7 +277,8 @@ def run_as_processes(args, files, recorder_holder, env, bag=None, restarts=None)
         respawner = (Respawner(start, args.respawn_max, args.respawn_delay,
                                {} if restarts is None else restarts)
                      if args.respawn else None)
-        with bag_recording(context, bag), SingleThreadedExecutor(context=context) as executor:
+        with bag_recording(context, bag), make_executor(args.ros_executor,
+                                                        context) as executor:
             executor.add_node(recorder)
             # The simulator starts last, once the chain behind it is discovered, so that no
             # lockstep step is published into a half-connected graph.

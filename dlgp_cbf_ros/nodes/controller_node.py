@@ -584,6 +584,16 @@ class ControllerNode(ManagedNode):
             self.stop(stamp, 'no goal (set the goal parameter or publish goal_pose)',
                       level=DiagnosticStatus.WARN)
             return
+        if not self.is_mpc and obstacles is not None:
+            # Checked before a step waits for its map: a constraint of another pose is
+            # rejected now, not when (or whether) the map arrives.
+            try:
+                check_evaluation_point(obstacles[0], pose, self.params.leading_point_distance)
+            except ValueError as error:
+                self.counters['rejected'] += 1
+                self.drops.count(self._topic('obstacles'), 'wrong_point')
+                self.stop(stamp, f'rejected constraint: {error}', level=DiagnosticStatus.ERROR)
+                return
         if self.planner is not None:
             if self.replan_due(stamp):
                 grid = self.planning_input('map', stamp)
@@ -664,16 +674,8 @@ class ControllerNode(ManagedNode):
         """CBF-QP on the leading point for the nominal (goal) or filtered (teleop) input."""
         p = self.params
         point = leading_point(pose, p.leading_point_distance)
-        barrier = None
-        if constraint is not None:
-            evaluation_point, barrier = constraint
-            try:
-                check_evaluation_point(evaluation_point, pose, p.leading_point_distance)
-            except ValueError as error:
-                self.counters['rejected'] += 1
-                self.drops.count(self._topic('obstacles'), 'wrong_point')
-                self.stop(stamp, f'rejected constraint: {error}', level=DiagnosticStatus.ERROR)
-                return
+        # The evaluation point was checked against the pose in compute().
+        barrier = None if constraint is None else constraint[1]
         reason_prefix = ''
         if p.mode == 'filter':
             u_nom = from_unicycle(*self.filter_input, pose[2], p.leading_point_distance)

@@ -378,7 +378,9 @@ class PerceptionNode(ManagedNode):
         self.cells_pub.publish(cells_message(header, content.cell_points,
                                              content.cell_velocities, content.cell_track_ids))
         self.tracks_pub.publish(tracks_message(header, content.tracks))
-        self.markers_pub.publish(markers_message(header, content.tracks))
+        if self.markers_pub.get_subscription_count() > 0:
+            # Markers are for viewers (RViz, a bag): built only when one is matched.
+            self.markers_pub.publish(markers_message(header, content.tracks))
         status = result.status
         level = DiagnosticStatus.WARN if status.degraded else DiagnosticStatus.OK
         self.report(level, '; '.join(status.reasons) or 'ok', stamp, {

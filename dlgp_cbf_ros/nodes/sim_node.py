@@ -208,7 +208,9 @@ class SimNode(Node):
                 self._points_pub.publish(self._cloud(scan, scan_stamp))
             self._answered_stamp = scan.stamp
         self._scan_published = bool(released)
-        self._obstacles_pub.publish(self._markers(stamp))
+        if self._obstacles_pub.get_subscription_count() > 0:
+            # Markers are for viewers (RViz, a bag): built only when one is matched.
+            self._obstacles_pub.publish(self._markers(stamp))
         self._state_pub.publish(self._state())
         if self.finished:
             self._publish_episode()

@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 
 import numpy as np
+import sklearn
 from sklearn.cluster import DBSCAN
 
 
@@ -51,10 +52,22 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
     Returns
     -------
     Clusters
+
+    Raises
+    ------
+    ValueError
+        If ``eps`` is not positive and finite or ``min_samples`` is below 1.
     """
+    if not (np.isfinite(eps) and eps > 0.0) or int(min_samples) != min_samples or min_samples < 1:
+        raise ValueError(f'DBSCAN needs eps > 0 and an integer min_samples >= 1, got eps={eps}, '
+                         f'min_samples={min_samples}')
     if len(centres) == 0:
         return Clusters([], [], np.zeros(0, dtype=np.int64))
-    labels = DBSCAN(eps=eps, min_samples=min_samples, algorithm='kd_tree').fit_predict(centres)
+    # The centres are finite cell centres and the parameters are checked above:
+    # scikit-learn's own checks would cost about a third of the clustering time per scan.
+    with sklearn.config_context(assume_finite=True, skip_parameter_validation=True):
+        labels = DBSCAN(eps=eps, min_samples=min_samples,
+                        algorithm='kd_tree').fit_predict(centres)
     order = np.argsort(labels, kind='stable')
     boundaries = np.flatnonzero(np.diff(labels[order])) + 1
     members, skipped, noise = [], [], np.zeros(0, dtype=np.int64)
