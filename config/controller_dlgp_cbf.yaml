@@ -18,8 +18,11 @@ controller_node:
     constraint_timeout: 0.5
     cmd_in_timeout: 0.5
     # Filter mode: slow_down keeps the teleop direction and lowers the speed (stops at the
-    # margin); minimal_deviation is the QP of goal mode (may swerve).
-    filter_policy: slow_down
+    # margin); minimal_deviation is the QP of goal mode (may swerve). The paper's barrier ships
+    # with minimal_deviation: behind slow_down it drove into a wall at every speed of the
+    # filter-mode benchmark (its h near a wall is not monotone in the distance), behind the QP
+    # it swerved but hit nothing (docs/controller.md, Filter mode).
+    filter_policy: minimal_deviation
     # Nominal command: goal = the paper's go-to-goal (Table I); planner = follow a path planned
     # on map_topic (launch_all --nominal planner; dlgp_cbf_ros/control/planner.py).
     nominal: goal

@@ -203,6 +203,7 @@ def draw_figure(results, path):
     import matplotlib.pyplot as plt
     figure, axes = plt.subplots(1, len(OBSTACLES), figsize=(10, 3.8), sharey=True)
     styles = {'slow_down': '-', 'minimal_deviation': '--'}
+    colours = dict(zip(CBF_METHODS, ('tab:blue', 'tab:orange', 'tab:green')))
     for axis, scene in zip(axes, OBSTACLES):
         for method in CBF_METHODS:
             for policy in FILTER_POLICIES:
@@ -213,13 +214,17 @@ def draw_figure(results, path):
                 rows.sort(key=lambda r: r['speed'])
                 # A run that went past or collided has no stop distance: not drawn.
                 values = [r['final_clearance_m'] if r['stopped'] else math.nan for r in rows]
+                if all(math.isnan(value) for value in values):
+                    continue  # never stopped: in the table, not in the figure
                 axis.plot([r['speed'] for r in rows], values, styles[policy], marker='o',
-                          label=f'{method}, {policy}')
+                          color=colours[method], label=f'{method}, {policy}')
         axis.set_title(f'{scene}: clearance where the robot stopped')
         axis.set_xlabel('driver speed (m/s)')
         axis.grid(alpha=0.3)
+        axis.legend(fontsize=7, loc='center left')
     axes[0].set_ylabel('clearance at stop (m); gap = went past or hit')
-    axes[-1].legend(fontsize=7)
+    axes[0].text(0.02, 0.02, 'not drawn: runs that never stopped (swerved past, or hit)',
+                 transform=axes[0].transAxes, fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
