@@ -115,6 +115,13 @@ class Harness:
         msg.data = values.ravel().tolist()
         self.map.publish(msg)
 
+    def send_cmd_in(self, spin, v, w=0.0):
+        """Publish cmd_vel_in = (v, w) and spin until the node has received it."""
+        msg = Twist()
+        msg.linear.x, msg.angular.z = v, w
+        self.cmd_in.publish(msg)
+        assert spin(self.executor, lambda: 'cmd_vel_in' in self.node.received, timeout=5.0)
+
     def wait_commands(self, spin, count):
         assert spin(self.executor, lambda: len(self.commands) >= count
                     and len(self.statuses) >= count, timeout=5.0), (
@@ -169,10 +176,7 @@ def test_stale_constraint_stops_the_robot_within_two_periods(harness_factory, sp
 
 def test_filter_mode_passes_a_safe_command_unchanged(harness_factory, spin):
     harness = harness_factory(mode='filter')
-    msg = Twist()
-    msg.linear.x, msg.angular.z = 0.2, 0.3
-    harness.cmd_in.publish(msg)
-    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    harness.send_cmd_in(spin, 0.2, 0.3)
     harness.publish_pair(100.0, [1.0, 2.0, 0.5],
                          {'h': 1.0, 'grad': [0.5, 0.1], 'dh_dt': 0.0})
     harness.wait_commands(spin, 1)
@@ -184,10 +188,7 @@ def test_filter_mode_passes_a_safe_command_unchanged(harness_factory, spin):
 
 def test_filter_mode_modifies_an_unsafe_command(harness_factory, spin):
     harness = harness_factory(mode='filter')
-    msg = Twist()
-    msg.linear.x = 0.4
-    harness.cmd_in.publish(msg)
-    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    harness.send_cmd_in(spin, 0.4)
     # At the barrier boundary, h decreasing ahead: forward motion of the point is forbidden.
     harness.publish_pair(100.0, [0.0, 0.0, 0.0], {'h': 0.0, 'grad': [-1.0, 0.0], 'dh_dt': 0.0})
     harness.wait_commands(spin, 1)
@@ -201,10 +202,7 @@ def test_filter_mode_modifies_an_unsafe_command(harness_factory, spin):
 def test_filter_policy_slow_down_keeps_the_heading_minimal_deviation_turns(
         harness_factory, spin, policy):
     harness = harness_factory(mode='filter', filter_policy=policy)
-    msg = Twist()
-    msg.linear.x = 0.2
-    harness.cmd_in.publish(msg)
-    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    harness.send_cmd_in(spin, 0.2)
     # A wall ahead seen at an angle, 0.25 m beyond the margin.
     harness.publish_pair(100.0, [0.0, 0.0, 0.0], {'h': 0.25, 'grad': [-0.8, 0.6], 'dh_dt': 0.0})
     harness.wait_commands(spin, 1)
@@ -218,10 +216,7 @@ def test_filter_policy_slow_down_keeps_the_heading_minimal_deviation_turns(
 
 def test_non_finite_twist_is_rejected_and_the_robot_stops(harness_factory, spin):
     harness = harness_factory(mode='filter')
-    msg = Twist()
-    msg.linear.x = math.nan
-    harness.cmd_in.publish(msg)
-    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    harness.send_cmd_in(spin, math.nan)
     harness.publish_pair(100.0, [0.0, 0.0, 0.0])
     harness.wait_commands(spin, 1)
     status = harness.last_status()
@@ -323,10 +318,7 @@ def test_no_path_stops_the_robot_and_says_so_on_status_and_diagnostics(harness_f
 def test_filter_mode_reports_a_stall_and_leaves_the_command_to_the_filter(
         harness_factory, spin):
     harness = harness_factory(mode='filter', stall_window=1.0)
-    msg = Twist()
-    msg.linear.x = 0.2
-    harness.cmd_in.publish(msg)
-    spin(harness.executor, lambda: 'cmd_vel_in' in harness.node.received, timeout=5.0)
+    harness.send_cmd_in(spin, 0.2)
     # Forward motion of the leading point is forbidden: the filter holds the robot.
     blocked = {'h': 0.0, 'grad': [-1.0, 0.0], 'dh_dt': 0.0}
     for k in range(15):

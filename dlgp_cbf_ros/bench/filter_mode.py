@@ -242,9 +242,10 @@ def main(argv=None):
         parser.error('--workers must be at least 1')
     results = run(args.out, args.workers, tuple(args.methods), tuple(args.policies))
     (args.out / 'summary.json').write_text(json.dumps(results, indent=2) + '\n')
-    (args.out / 'summary.md').write_text(summary_markdown(results))
+    table = summary_markdown(results)
+    (args.out / 'summary.md').write_text(table)
     draw_figure(results, args.out / 'filter_mode.png')
-    print(summary_markdown(results))
+    print(table)
     return 0
 
 
