@@ -8,6 +8,9 @@ barrier_node:
     footprint_radius: 0.124
     safety_margin: 0.1
     plus_nugget: 1.0e-6
+    # Constraint rows: 1 = one barrier over all cells (a single QP row); K > 1 = one barrier
+    # per obstacle cluster, the K nearest as K rows (docs/barrier.md, Rows per obstacle cluster).
+    plus_max_rows: 1
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U

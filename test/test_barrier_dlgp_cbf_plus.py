@@ -133,3 +133,68 @@ def test_packaged_configuration_puts_h_zero_at_footprint_plus_margin():
     assert len(selected) == params.max_points
     cbf.fit(selected, velocities)
     assert cbf.evaluate([0.0, 1.0 - cbf.zero_distance]).h == pytest.approx(0.0, abs=0.01)
+
+
+def cylinder(centre, radius=0.3, count=40):
+    angles = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
+    return np.column_stack([centre[0] + radius * np.cos(angles),
+                            centre[1] + radius * np.sin(angles)])
+
+
+def test_clusters_link_points_nearer_than_twice_the_zero_distance():
+    cbf = DLGPCBFPlus(robot_radius=0.12, safety_margin=0.1, max_rows=4)
+    # Gaps (surface to surface) of 0.40 m < 2 x 0.22 m and 0.50 m > 0.44 m.
+    points = np.vstack([wall(0.0, 1.0, 0.0), wall(1.4, 2.0, 0.0), wall(2.5, 3.0, 0.0)])
+    cbf.fit(points)
+    assert cbf.cluster_count == 2
+
+
+def test_rows_keep_a_mover_on_one_side_apart_from_a_static_obstacle_on_the_other():
+    static, mover = cylinder((0.0, 0.8)), cylinder((0.0, -1.0))
+    points = np.vstack([static, mover])
+    velocities = np.vstack([np.zeros_like(static), np.tile([0.0, 0.5], (len(mover), 1))])
+    one = DLGPCBFPlus(max_rows=1)
+    one.fit(points, velocities)
+    rows = DLGPCBFPlus(max_rows=4)
+    rows.fit(points, velocities)
+    single, several = one.evaluate_rows([0.0, 0.0]), rows.evaluate_rows([0.0, 0.0])
+    assert len(single.h) == 1 and len(several.h) == 2
+    # The single row sees only the nearer, static cylinder: no motion, gradient away from it.
+    assert single.dh_dt[0] == pytest.approx(0.0, abs=1e-6)
+    # The rows: the same nearest row first, then the mover's, which closes in at 0.5 m/s.
+    np.testing.assert_allclose(several.h[0], single.h[0], atol=1e-9)
+    np.testing.assert_allclose(several.grad[0], single.grad[0], atol=1e-9)
+    # (a 40-gon of cells: the smooth minimum of a few nearly equidistant cells, |grad h| < 1)
+    np.testing.assert_allclose(several.grad[1], [0.0, 1.0], atol=5e-3)
+    assert several.dh_dt[1] == pytest.approx(-0.5, abs=5e-3)
+    assert several.h[1] == pytest.approx(0.7 - rows.zero_distance, abs=2.0 * rows.length_scale)
+
+
+def test_evaluate_with_rows_is_the_smallest_row_and_max_rows_caps_the_rows():
+    centres = [(0.0, 1.0), (1.5, 0.0), (0.0, -2.0), (-2.5, 0.0)]
+    points = np.vstack([cylinder(c, count=20) for c in centres])
+    cbf = DLGPCBFPlus(max_rows=3)
+    cbf.fit(points)
+    assert cbf.cluster_count == 4
+    rows = cbf.evaluate_rows([0.1, 0.0])
+    assert len(rows.h) == 3 and np.all(np.diff(rows.h) >= 0.0)
+    value = cbf.evaluate([0.1, 0.0])
+    assert value.h == rows.h[0]
+    np.testing.assert_array_equal(value.grad, rows.grad[0])
+    field = cbf.evaluate_many([[0.1, 0.0], [-2.0, 0.0]])
+    assert field.h[0] == rows.h[0]
+    assert field.h[1] == pytest.approx(0.2 - cbf.zero_distance, abs=1e-3)
+
+
+def test_rows_without_cells_are_no_rows():
+    cbf = DLGPCBFPlus(max_rows=4)
+    cbf.fit(np.zeros((0, 2)))
+    rows = cbf.evaluate_rows([0.0, 0.0])
+    assert rows.status is BarrierStatus.NO_CONSTRAINT and rows.h.shape == (0,)
+    assert cbf.cluster_count == 0
+
+
+@pytest.mark.parametrize('max_rows', [0, -1, 1.5, True])
+def test_max_rows_must_be_a_positive_integer(max_rows):
+    with pytest.raises(ValueError, match='max_rows'):
+        DLGPCBFPlus(max_rows=max_rows)

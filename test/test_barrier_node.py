@@ -11,6 +11,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier import DLGPCBF, GPCBF
+from dlgp_cbf_ros.barrier.dlgp_cbf_plus import DLGPCBFPlus
 from dlgp_cbf_ros.barrier.sampling import downsample, gp_cbf_samples
 from dlgp_cbf_ros.resources import config_path
 from dlgp_cbf_ros.nodes.barrier_node import BarrierNode, PARAMETERS
@@ -104,6 +105,30 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     leading, value = expected_value(GPCBF(), pose)
     assert value.dh_dt == -0.4
     assert_constraint(received[0], leading, value)
+
+
+def test_dlgp_cbf_plus_with_rows_publishes_one_row_per_obstacle_cluster(harness, executor,
+                                                                       spin):
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
+                                                  plus_max_rows=4,
+                                                  downsample_strategy='nearest')
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.0))
+    assert spin(executor, lambda: len(received) == 1)
+    columns = read_cloud(received[0], required=('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'))
+    robot = np.array(POSE[:2])
+    leading = robot + LEADING * np.array([math.cos(POSE[2]), math.sin(POSE[2])])
+    barrier = DLGPCBFPlus(max_rows=4)
+    barrier.fit(*downsample(CELLS.astype(np.float32).astype(float),
+                            VELOCITIES.astype(np.float32).astype(float), robot, 'nearest'))
+    rows = barrier.evaluate_rows(leading)
+    # Two clusters: the three cells near (1, 0.5) and the one at (-0.5, 1.5).
+    assert received[0].width == 2 == len(rows.h)
+    np.testing.assert_array_equal(columns['x'], [leading[0]] * 2)
+    np.testing.assert_allclose(columns['h'], rows.h, rtol=1e-12)
+    np.testing.assert_allclose(np.column_stack([columns['grad_x'], columns['grad_y']]),
+                               rows.grad, rtol=1e-12)
+    np.testing.assert_allclose(columns['dh_dt'], rows.dh_dt, rtol=1e-12)
 
 
 def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):

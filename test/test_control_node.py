@@ -80,10 +80,14 @@ class Harness:
         if constraint == 'free':
             columns = {}
         else:
-            point = constraint.get('point', leading_point(pose, L))
-            columns = {'x': [point[0]], 'y': [point[1]], 'h': [constraint['h']],
-                       'grad_x': [constraint['grad'][0]], 'grad_y': [constraint['grad'][1]],
-                       'dh_dt': [constraint['dh_dt']]}
+            # One row (a dict) or several (a list of dicts), all at the same point.
+            rows = constraint if isinstance(constraint, list) else [constraint]
+            point = rows[0].get('point', leading_point(pose, L))
+            columns = {'x': [point[0]] * len(rows), 'y': [point[1]] * len(rows),
+                       'h': [row['h'] for row in rows],
+                       'grad_x': [row['grad'][0] for row in rows],
+                       'grad_y': [row['grad'][1] for row in rows],
+                       'dh_dt': [row['dh_dt'] for row in rows]}
             columns = {k: np.asarray(v, dtype=np.float64) for k, v in columns.items()}
         self.constraint.publish(make_cloud(header, columns))
 
@@ -212,6 +216,19 @@ def test_filter_policy_slow_down_keeps_the_heading_minimal_deviation_turns(
         assert 'slowed down to' in harness.last_status()['reason']
     else:
         assert abs(twist.angular.z) > 0.5
+
+
+def test_every_row_of_a_several_row_constraint_binds(harness_factory, spin):
+    harness = harness_factory(mode='filter', filter_policy='slow_down', alpha_gain=1.0)
+    harness.send_cmd_in(spin, 0.4)
+    # Straight ahead the leading point moves at 0.4 m/s along +x. The first row (h = 1 m)
+    # admits it; the second, 0.1 m beyond its margin with the obstacle ahead, admits 0.1 m/s.
+    far = {'h': 1.0, 'grad': [0.0, 1.0], 'dh_dt': 0.0}
+    ahead = {'h': 0.1, 'grad': [-1.0, 0.0], 'dh_dt': 0.0}
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0], [far, ahead])
+    harness.wait_commands(spin, 1)
+    assert harness.commands[-1].twist.linear.x == pytest.approx(0.1, abs=1e-9)
+    assert float(harness.last_status()['h']) == 0.1
 
 
 def test_non_finite_twist_is_rejected_and_the_robot_stops(harness_factory, spin):

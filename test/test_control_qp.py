@@ -1,6 +1,7 @@
 """CBF-QP safety filter: closed-form agreement, limits, slack, fallback, fixed OSQP pattern."""
 
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -118,7 +119,7 @@ def test_flat_barrier_with_a_violated_condition_reports_the_violation_as_slack()
 def test_solver_failure_brakes_with_fallback_status():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    qp._solver = NonConvergingSolver()
+    qp._solvers[1] = NonConvergingSolver()
     u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5))
     np.testing.assert_array_equal(u_safe, [0.0, 0.0])
     assert (status.status, status.v, status.w) == (FALLBACK, 0.0, 0.0)
@@ -189,10 +190,20 @@ def test_a_reachable_box_bounds_every_certified_command(
     assert box.w_min - 1e-9 <= status.w <= box.w_max + 1e-9
 
 
+def test_a_row_missing_the_reachable_box_by_a_micrometre_per_second_is_relaxed_not_braked():
+    # Found by hypothesis: OSQP ends "solved inaccurate" with residuals ~5e-7 here.
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA)
+    box = PAPER_LIMITS.reachable((0.0, 0.0), 1.0, 4.0, 0.1)
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.0, 0.0], (-0.5, [0.99999, 0.0], 0.0), box)
+    assert status.status == RELAXED
+    assert status.v == pytest.approx(0.1, abs=1e-9)
+    assert status.slack == pytest.approx(1e-6, abs=1e-7)
+
+
 def test_braking_in_a_reachable_box_that_excludes_the_stop_slows_down_as_fast_as_it_can():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    qp._solver = NonConvergingSolver()
+    qp._solvers[1] = NonConvergingSolver()
     box = PAPER_LIMITS.reachable((0.6, 1.0), 1.0, 4.0, 0.1)
     _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5), box)
     assert status.status == FALLBACK
@@ -302,3 +313,75 @@ def test_slow_down_uses_the_qp_when_no_scaled_command_is_reachable():
 def test_slow_down_rejects_invalid_inputs_with_value_error(state, u_nom, constraint):
     with pytest.raises(ValueError):
         CBFQP(PAPER_LIMITS, L, ALPHA).certify_slow_down(state, u_nom, constraint)
+
+
+def test_two_rows_from_opposite_sides_brake_where_the_nearer_row_alone_pushes_across():
+    qp = CBFQP(PAPER_LIMITS, L, 1.0)
+    # Heading +x at 0.5 m/s between a static obstacle (+y side, at the margin) and a mover
+    # closing in from -y (h > 0 but dh/dt < 0).
+    static = (0.0, np.array([0.0, -1.0]), 0.0)
+    mover = (0.05, np.array([0.0, 1.0]), -0.4)
+    u_nom = np.array([0.5, 0.0])
+    u_mover_only, _ = qp.certify([0.0, 0.0, 0.0], u_nom, mover)
+    assert u_mover_only[1] > 0.25         # pushed towards +y, into the static obstacle
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], u_nom, [static, mover])
+    # Both rows cannot hold (the mover asks for +0.35 m/s along +y, the static row for <= 0):
+    # the shared slack spreads the violation, half each, instead of sacrificing the static row.
+    assert status.status == RELAXED
+    assert u_safe[1] == pytest.approx(0.175, abs=1e-4)
+    assert status.slack == pytest.approx(0.175, abs=1e-4)
+    assert status.h == 0.0
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta=angles, ux=finite, uy=finite,
+       rows=st.lists(st.tuples(st.floats(-0.5, 2.0), finite, finite, finite), min_size=1,
+                     max_size=5))
+def test_several_rows_are_all_satisfied_or_relaxed_with_the_reported_largest_violation(
+        theta, ux, uy, rows):
+    assume(all(np.hypot(gx, gy) > 1e-3 for _, gx, gy, _ in rows))
+    qp = CBFQP(WIDE_LIMITS, L, ALPHA)
+    constraint = [(h, np.array([gx, gy]), dh_dt) for h, gx, gy, dh_dt in rows]
+    u_safe, status = qp.certify([0.0, 0.0, theta], [ux, uy], constraint)
+    conditions = [g @ u_safe + dh_dt + ALPHA * h for h, g, dh_dt in constraint]
+    assert status.slack == pytest.approx(max(0.0, -min(conditions)), abs=1e-9)
+    assert status.h == min(h for h, _, _ in constraint)
+    if status.status == SOLVED:
+        assert min(conditions) >= -1e-4
+    # Within wide limits every row set without opposing rows is feasible: the QP then solves.
+    if len(rows) == 1:
+        assert status.status == SOLVED
+
+
+def test_one_row_in_a_list_is_the_same_problem_as_the_row_itself():
+    row = (0.1, np.array([-1.0, 0.2]), -0.1)
+    single = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, 0.3], [0.6, 0.1], row)
+    listed = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, 0.3], [0.6, 0.1], [row])
+    np.testing.assert_array_equal(single[0], listed[0])
+    assert replace(single[1], solve_time=0.0) == replace(listed[1], solve_time=0.0)
+    empty = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, 0.3], [0.6, 0.1], [])
+    none = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, 0.3], [0.6, 0.1], None)
+    np.testing.assert_array_equal(empty[0], none[0])
+
+
+def test_slow_down_with_rows_takes_the_largest_scale_every_row_admits():
+    qp = CBFQP(WIDE_LIMITS, L, 1.0)
+    u_nom = np.array([1.0, 0.0])
+    # Row 1 admits s <= 0.5, row 2 admits s <= 0.3 (both: approach -1 per unit s).
+    rows = [(0.5, np.array([-1.0, 0.0]), 0.0), (0.3, np.array([-1.0, 0.0]), 0.0)]
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], u_nom, rows)
+    assert status.status == SOLVED
+    np.testing.assert_allclose(u_safe, [0.3, 0.0], atol=1e-12)
+
+
+def test_slow_down_with_conflicting_rows_takes_the_scale_of_least_largest_violation():
+    qp = CBFQP(WIDE_LIMITS, L, 1.0)
+    u_nom = np.array([1.0, 0.0])
+    # Row 1 wants s <= -0.2 (inside its margin, the command leads in), row 2 wants s >= 0.4.
+    rows = [(-0.2, np.array([-1.0, 0.0]), 0.0), (0.0, np.array([1.0, 0.0]), 0.4)]
+    rows[1] = (-0.4, np.array([1.0, 0.0]), 0.0)
+    u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], u_nom, rows)
+    # Violations: row 1 is 0.2 + s, row 2 is 0.4 - s; equal at s = 0.1 (0.3 each).
+    assert status.status == RELAXED
+    np.testing.assert_allclose(u_safe, [0.1, 0.0], atol=1e-12)
+    assert status.slack == pytest.approx(0.3, abs=1e-12)

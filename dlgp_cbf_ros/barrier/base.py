@@ -188,6 +188,28 @@ class RowEvaluation:
         many = self._evaluate_rows(validate_position(position)[None, :])
         return BarrierValue(float(many.h[0]), many.grad[0], float(many.dh_dt[0]), many.status)
 
+    def evaluate_rows(self, position):
+        """Constraint rows at one position: one row, or none without data.
+
+        Barriers with one row per obstacle cluster (``DLGPCBFPlus(max_rows > 1)``) return
+        several; a controller constrains every row.
+
+        Returns
+        -------
+        BarrierValue
+            ``h`` (R,), ``grad`` (R, 2), ``dh_dt`` (R,) with R = 1, or R = 0 and status
+            ``NO_CONSTRAINT``.
+
+        Raises
+        ------
+        ValueError
+            If ``position`` is not a finite (2,) vector.
+        """
+        many = self._evaluate_rows(validate_position(position)[None, :])
+        if not many.constrained:
+            return BarrierValue(np.zeros(0), np.zeros((0, 2)), np.zeros(0), many.status)
+        return many
+
     def evaluate_many(self, positions):
         """Evaluate at M positions at once (fields and plots).
 

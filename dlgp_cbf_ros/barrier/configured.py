@@ -72,7 +72,8 @@ def make_barrier(params):
     if params.barrier == 'dlgp_cbf_plus':
         return DLGPCBFPlus(length_scale=params.plus_length_scale,
                            robot_radius=params.footprint_radius,
-                           safety_margin=params.safety_margin, nugget=params.plus_nugget)
+                           safety_margin=params.safety_margin, nugget=params.plus_nugget,
+                           max_rows=params.plus_max_rows)
     raise ValueError(f'barrier must be one of {BARRIERS}, got {params.barrier!r}')
 
 

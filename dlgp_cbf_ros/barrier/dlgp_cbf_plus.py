@@ -33,12 +33,23 @@ r_i = |p - d_i|, u_i = (p - d_i) / r_i, s = min_i r_i, e_i = exp(-(r_i - s) / l)
   kernel gradient, the second term is -k~^T w with w = K^-1 z, solved once in ``fit``. Hence
   dh/dt = (l sum_i e_i w_i - sum_i e_i a_i u_i . v_i) / S. For a rigid translation (all v_i
   equal) z = 0 and dh/dt = -grad h . v.
+
+Rows per obstacle cluster (``max_rows`` > 1). One barrier over every cell is a single QP row:
+when obstacles stand on two sides of the robot its gradient points away from the nearest one
+only, and the filter may push the robot into the other (docs/limitations.md). With ``max_rows``
+K > 1 the fitted points are split into clusters, the connected components of the graph that
+links points nearer than ``2 (robot_radius + safety_margin)`` (the narrowest gap the robot
+passes with its margin on both sides, so two obstacles the robot can stand between are never
+one cluster), one barrier h_k is fitted per cluster and :meth:`DLGPCBFPlus.evaluate_rows`
+returns the K rows with the smallest h_k. Requiring h_k >= 0 for every cluster is requiring
+min_k h_k >= 0, the same safe set; :meth:`~DLGPCBFPlus.evaluate` then returns the smallest row.
 """
 
 import numpy as np
 from numba import njit
 
-from dlgp_cbf_ros.barrier.base import BarrierStatus, BarrierValue, no_constraint, TabulatedFit
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, no_constraint, TabulatedFit,
+                                       validate_position)
 from dlgp_cbf_ros.barrier.linalg import cholesky_solve, unit_label_weights
 
 MAX_NUGGET = 1.0
@@ -139,6 +150,48 @@ def _evaluate(positions, points, table, length_scale, zero_distance):
     return h, grad, dh_dt
 
 
+@njit('int64[::1](float64[:, ::1], float64)', cache=True)
+def cluster_labels(points, link_distance):
+    """Connected components of the points, two points linked when nearer than ``link_distance``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        Points [m].
+    link_distance : float
+        Linking distance [m].
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Cluster label of each point, 0 .. n_clusters - 1, numbered by first point.
+    """
+    count = points.shape[0]
+    labels = np.full(count, -1, dtype=np.int64)
+    stack = np.empty(count, dtype=np.int64)
+    limit = link_distance * link_distance
+    clusters = 0
+    for seed in range(count):
+        if labels[seed] >= 0:
+            continue
+        labels[seed] = clusters
+        stack[0] = seed
+        size = 1
+        while size > 0:
+            size -= 1
+            i = stack[size]
+            for j in range(count):
+                if labels[j] < 0:
+                    dx = points[i, 0] - points[j, 0]
+                    dy = points[i, 1] - points[j, 1]
+                    if dx * dx + dy * dy < limit:
+                        labels[j] = clusters
+                        stack[size] = j
+                        size += 1
+        clusters += 1
+    return labels
+
+
 class DLGPCBFPlus(TabulatedFit):
     """Log-GP distance barrier with h = 0 at ``robot_radius + safety_margin`` from the cells.
 
@@ -155,6 +208,9 @@ class DLGPCBFPlus(TabulatedFit):
     nugget : float
         Term added to K's diagonal [-] (default 1e-6; the exponential kernel's K is well
         conditioned on cells, so the nugget hardly moves h).
+    max_rows : int
+        Constraint rows returned by :meth:`evaluate_rows`, >= 1 (default 1: one barrier over
+        every point). Above 1, one barrier per obstacle cluster (module docstring).
 
     Raises
     ------
@@ -162,18 +218,23 @@ class DLGPCBFPlus(TabulatedFit):
         If a parameter is out of range.
     """
 
-    def __init__(self, length_scale=0.01, robot_radius=0.124, safety_margin=0.1, nugget=1e-6):
+    def __init__(self, length_scale=0.01, robot_radius=0.124, safety_margin=0.1, nugget=1e-6,
+                 max_rows=1):
         if not (np.isfinite(length_scale) and length_scale > 0):
             raise ValueError(f'length_scale must be positive and finite, got {length_scale}')
         for name, value in (('robot_radius', robot_radius), ('safety_margin', safety_margin),
                             ('nugget', nugget)):
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be >= 0 and finite, got {value}')
+        if isinstance(max_rows, bool) or int(max_rows) != max_rows or max_rows < 1:
+            raise ValueError(f'max_rows must be an integer >= 1, got {max_rows}')
         self.length_scale = float(length_scale)
+        self.max_rows = int(max_rows)
         self.robot_radius = float(robot_radius)
         self.safety_margin = float(safety_margin)
         self.nugget = float(nugget)
         self._reset(TABLE_COLUMNS)
+        self._cluster_starts = np.zeros(1, dtype=np.int64)
 
     @property
     def zero_distance(self):
@@ -185,12 +246,91 @@ class DLGPCBFPlus(TabulatedFit):
         """GP weights a = (K + nugget I)^-1 1 on :attr:`points`, shape (n_used,) [-]."""
         return self._table[:, 0].copy()
 
+    @property
+    def link_distance(self):
+        """Points nearer than this are one cluster when ``max_rows`` > 1 [m]."""
+        return 2.0 * self.zero_distance
+
+    @property
+    def cluster_count(self):
+        """Number of barriers of the last fit (1 with ``max_rows`` = 1 and data, 0 without)."""
+        return len(self._cluster_starts) - 1
+
     def _solve(self, points, velocities):
-        return _fit(points, velocities, self.length_scale, self.nugget, MAX_NUGGET)
+        if self.max_rows == 1:
+            kept_points, table, used, factorised = _fit(points, velocities, self.length_scale,
+                                                        self.nugget, MAX_NUGGET)
+            self._cluster_starts = np.array([0, len(kept_points)], dtype=np.int64)
+            return kept_points, table, used, factorised
+        labels = cluster_labels(points, self.link_distance)
+        kept, tables, starts, used_nugget = [], [], [0], self.nugget
+        for label in range(int(labels.max()) + 1):
+            members = labels == label
+            cluster_points, table, used, factorised = _fit(
+                np.ascontiguousarray(points[members]),
+                np.ascontiguousarray(velocities[members]), self.length_scale, self.nugget,
+                MAX_NUGGET)
+            if not factorised:
+                return points, np.zeros((0, TABLE_COLUMNS)), used, False
+            kept.append(cluster_points)
+            tables.append(table)
+            starts.append(starts[-1] + len(cluster_points))
+            used_nugget = max(used_nugget, used)
+        self._cluster_starts = np.array(starts, dtype=np.int64)
+        return np.concatenate(kept), np.concatenate(tables), used_nugget, True
+
+    def fit(self, points, velocities=None):
+        self._cluster_starts = np.zeros(1, dtype=np.int64)
+        return super().fit(points, velocities)
+
+    fit.__doc__ = TabulatedFit.fit.__doc__
+
+    def _cluster_values(self, positions):
+        """h, grad h and dh/dt of every cluster's barrier, shapes (C, M), (C, M, 2), (C, M)."""
+        starts = self._cluster_starts
+        values = [_evaluate(positions, self._points[start:end], self._table[start:end],
+                            self.length_scale, self.zero_distance)
+                  for start, end in zip(starts[:-1], starts[1:])]
+        return (np.array([v[0] for v in values]), np.array([v[1] for v in values]),
+                np.array([v[2] for v in values]))
 
     def _evaluate_rows(self, positions):
         if len(self._points) == 0:
             return no_constraint(len(positions))
-        h, grad, dh_dt = _evaluate(np.ascontiguousarray(positions), self._points, self._table,
-                                   self.length_scale, self.zero_distance)
-        return BarrierValue(h, grad, dh_dt, BarrierStatus.OK)
+        positions = np.ascontiguousarray(positions)
+        if self.cluster_count == 1:
+            h, grad, dh_dt = _evaluate(positions, self._points, self._table,
+                                       self.length_scale, self.zero_distance)
+            return BarrierValue(h, grad, dh_dt, BarrierStatus.OK)
+        h, grad, dh_dt = self._cluster_values(positions)
+        nearest = np.argmin(h, axis=0)
+        columns = np.arange(len(positions))
+        return BarrierValue(h[nearest, columns], grad[nearest, columns],
+                            dh_dt[nearest, columns], BarrierStatus.OK)
+
+    def evaluate_rows(self, position):
+        """Constraint rows at one position: the ``max_rows`` cluster barriers with smallest h.
+
+        Parameters
+        ----------
+        position : array_like, shape (2,)
+            Query point p (the virtual leading point) [m].
+
+        Returns
+        -------
+        BarrierValue
+            ``h`` (R,) [m], ``grad`` (R, 2) [-], ``dh_dt`` (R,) [m/s], R = min(max_rows,
+            clusters), sorted by h; R = 0 and status ``NO_CONSTRAINT`` without data.
+
+        Raises
+        ------
+        ValueError
+            If ``position`` is not a finite (2,) vector.
+        """
+        position = validate_position(position)[None, :]
+        if len(self._points) == 0:
+            return BarrierValue(np.zeros(0), np.zeros((0, 2)), np.zeros(0),
+                                BarrierStatus.NO_CONSTRAINT)
+        h, grad, dh_dt = self._cluster_values(position)
+        order = np.argsort(h[:, 0], kind='stable')[:self.max_rows]
+        return BarrierValue(h[order, 0], grad[order, 0], dh_dt[order, 0], BarrierStatus.OK)

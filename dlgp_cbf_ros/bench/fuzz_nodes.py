@@ -563,10 +563,25 @@ def cloud_cases(topic, make_columns, value_fields, bounded_fields, frame_expect=
 
 
 def constraint_cases(topic='barrier/constraint'):
-    """Case table of ``barrier/constraint`` (one point at the leading point, or none)."""
-    def two_points(rng, t):
-        columns = {name: np.repeat(values, 2) for name, values in constraint_columns(rng).items()}
-        return Case('two_points', cloud(_stamp(t), columns), (topic, 'bad_shape'))
+    """Case table of ``barrier/constraint`` (rows at the leading point, or none)."""
+    from dlgp_cbf_ros.nodes.constraint_cloud import MAX_CONSTRAINT_ROWS
+
+    def rows(rng, count):
+        cases = [constraint_columns(rng) for _ in range(count)]
+        return {name: np.concatenate([case[name] for case in cases]) for name in cases[0]}
+
+    def several_rows(rng, t):
+        count = int(rng.integers(2, MAX_CONSTRAINT_ROWS + 1))
+        return Case('several_rows', cloud(_stamp(t), rows(rng, count)), None)
+
+    def too_many_rows(rng, t):
+        count = MAX_CONSTRAINT_ROWS + int(rng.integers(1, 100))
+        return Case('too_many_rows', cloud(_stamp(t), rows(rng, count)), (topic, 'bad_shape'))
+
+    def rows_at_two_points(rng, t):
+        columns = rows(rng, 2)
+        columns[str(rng.choice(['x', 'y']))][1] += rng.uniform(1e-6, 1.0)
+        return Case('rows_at_two_points', cloud(_stamp(t), columns), (topic, 'bad_shape'))
 
     def wrong_point(rng, t):
         columns = constraint_columns(rng, point=(ROBOT[0] + rng.uniform(0.5, 3.0), ROBOT[1]))
@@ -578,7 +593,9 @@ def constraint_cases(topic='barrier/constraint'):
         columns[name][0] = rng.choice([-1.0, 1.0]) * 10.0 ** rng.uniform(6.0, 300.0)
         return Case('barrier_values_huge', cloud(_stamp(t), columns), None)
     return cloud_cases(topic, constraint_columns, ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'),
-                       ('x', 'y'), extra={'two_points': two_points,
+                       ('x', 'y'), extra={'several_rows': several_rows,
+                                          'too_many_rows': too_many_rows,
+                                          'rows_at_two_points': rows_at_two_points,
                                           'evaluated_elsewhere': wrong_point,
                                           'barrier_values_huge': huge_values})
 

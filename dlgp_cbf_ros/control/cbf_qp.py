@@ -27,7 +27,12 @@ That is the ``minimal_deviation`` filter policy. :meth:`CBFQP.certify_slow_down`
 same rows, so it keeps its direction and only slows down (no solver needed: each row is linear
 in s).
 
-OSQP is set up once with a dense 4 x 3 constraint pattern whose entries are all stored, including
+Several barrier rows (one per obstacle cluster, ``DLGPCBFPlus(max_rows > 1)``) share the one
+slack: every row is n_k . u + s >= b_k, so a relaxed solution spreads the least largest
+violation over them, and ``slow_down`` intersects the rows' scale intervals.
+
+OSQP is set up once per number of barrier rows K (the first time K occurs) with a dense
+(K + 3) x 3 constraint pattern whose entries are all stored, including
 the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by position in the stored
 pattern, so a dropped explicit zero would shift every later value. Each step updates q, A, l, u
 and warm-starts from the previous solution.
@@ -61,7 +66,8 @@ SLACK_TOLERANCE = 1e-6
 ROW_BOUND_LIMIT = 1e6
 # Residual [m/s] under which an iteration-limited OSQP result is used (see _nearly_converged).
 NEAR_RESIDUAL = 1e-3
-_NUM_ROWS = 4
+# Constraint rows besides the barrier rows: v, L w, slack >= 0.
+_LIMIT_ROWS = 3
 # Fixed ADMM step size: OSQP's adaptive step stalls on this problem's near-degenerate
 # vertices (a barrier line through a corner of the speed rectangle), a fixed 1.0 does not.
 _RHO = 1.0
@@ -209,14 +215,17 @@ def _succeeded(result):
 
 
 def _nearly_converged(result):
-    """Whether ADMM stopped at its iteration limit this close to the solution.
+    """Whether ADMM stopped at its iteration limit, or "solved inaccurate", this close to it.
 
     At a degenerate vertex (the barrier line through a corner of the speed rectangle) ADMM
-    can creep towards the answer for more than ``max_iter`` iterations; a residual below
-    ``NEAR_RESIDUAL`` is then an answer, clipped into the limits by the caller, with the slack
-    measured on the returned command.
+    can creep towards the answer for more than ``max_iter`` iterations, and a barrier row that
+    misses the speed box by about 1e-6 m/s ends "solved inaccurate" (found by hypothesis: at
+    rest, the reachable box v <= 0.1 m/s, the row asking for u_x >= 0.100001 m/s); a residual
+    below ``NEAR_RESIDUAL`` is then an answer, clipped into the limits by the caller, with the
+    slack measured on the returned command.
     """
-    return (result.info.status_val == osqp.SolverStatus.OSQP_MAX_ITER_REACHED
+    return (result.info.status_val in (osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+                                       osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
             and bool(np.all(np.isfinite(result.x)))
             and result.info.prim_res <= NEAR_RESIDUAL and result.info.dual_res <= NEAR_RESIDUAL)
 
@@ -235,6 +244,24 @@ def _scale_interval(low, high, rate, row_low, row_high):
     return 1.0, 0.0
 
 
+def _least_violation_scale(low, high, rates, bounds):
+    """The s in [low, high] minimising max_k (bounds_k - rates_k s); the smallest on a tie.
+
+    The objective is convex and piecewise linear, so its minimum lies at an end of the
+    interval or where two rows cross.
+    """
+    candidates = [low, high]
+    for k in range(len(rates)):
+        for j in range(k + 1, len(rates)):
+            if rates[k] != rates[j]:
+                crossing = (bounds[k] - bounds[j]) / (rates[k] - rates[j])
+                if low < crossing < high:
+                    candidates.append(crossing)
+    violations = [max(b - r * c for r, b in zip(rates, bounds)) for c in candidates]
+    least = min(violations)
+    return min(c for c, v in zip(candidates, violations) if v == least)
+
+
 def validate_constraint(constraint):
     """Return ``constraint`` as a :class:`BarrierConstraint` of finite floats, or None.
 
@@ -251,6 +278,26 @@ def validate_constraint(constraint):
     if not (math.isfinite(h) and math.isfinite(dh_dt)):
         raise ValueError(f'constraint must be finite, got h={h}, dh_dt={dh_dt}')
     return BarrierConstraint(h, grad, dh_dt)
+
+
+def validate_constraints(constraint):
+    """Return the barrier rows of ``constraint`` as a tuple of :class:`BarrierConstraint`.
+
+    Parameters
+    ----------
+    constraint : None, BarrierConstraint, tuple (h, grad, dh_dt) or list of those
+        No row, one row, or one row per list entry (an empty list is no row).
+
+    Raises
+    ------
+    ValueError
+        If a row is not ``(h, grad (2,), dh_dt)`` with finite values.
+    """
+    if constraint is None:
+        return ()
+    if isinstance(constraint, list):
+        return tuple(validate_constraint(row) for row in constraint)
+    return (validate_constraint(constraint),)
 
 
 class CBFQP:
@@ -278,19 +325,26 @@ class CBFQP:
         self.distance = validate_distance(leading_point_distance)
         self.alpha_gain = float(alpha_gain)
         self.slack_weight = float(slack_weight)
-        self._solver = self._setup_solver()
+        self._solvers = {1: self._setup_solver(1)}
 
-    def _setup_solver(self):
+    def _solver_for(self, barrier_rows):
+        """The OSQP instance for ``barrier_rows`` rows (set up on first use, then kept)."""
+        if barrier_rows not in self._solvers:
+            self._solvers[barrier_rows] = self._setup_solver(barrier_rows)
+        return self._solvers[barrier_rows]
+
+    def _setup_solver(self, barrier_rows):
         # The cost is 1/2 z^T P z + q^T z. The slack also gets a quadratic term of the same
         # weight: it does not change the exact-penalty property (the slope at s = 0 is still
         # slack_weight) but gives ADMM the curvature it needs to converge on this LP-like row.
         cost = sparse.triu(sparse.diags([2.0, 2.0, 2.0 * self.slack_weight]), format='csc')
         # Every entry of the pattern is stored with a placeholder value: the real values,
         # zeros included, arrive through update(Ax=...), which relies on this exact pattern.
-        pattern = sparse.csc_matrix(np.ones((_NUM_ROWS, _NUM_VARIABLES)))
+        rows = barrier_rows + _LIMIT_ROWS
+        pattern = sparse.csc_matrix(np.ones((rows, _NUM_VARIABLES)))
         solver = osqp.OSQP()
         solver.setup(P=cost, q=np.zeros(_NUM_VARIABLES), A=pattern,
-                     l=np.full(_NUM_ROWS, -np.inf), u=np.full(_NUM_ROWS, np.inf),
+                     l=np.full(rows, -np.inf), u=np.full(rows, np.inf),
                      verbose=False, rho=_RHO, adaptive_rho=False, warm_starting=True,
                      polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
         return solver
@@ -304,8 +358,9 @@ class CBFQP:
             Robot pose ``(x, y, theta)`` [m, m, rad]; only theta enters the limits.
         u_nom : array_like, shape (2,)
             Nominal leading point velocity in the odom frame [m/s].
-        constraint : BarrierConstraint or tuple (h, grad, dh_dt) or None
-            Barrier at the leading point; None means no obstacle data, no barrier row.
+        constraint : BarrierConstraint, tuple (h, grad, dh_dt), list of them, or None
+            Barrier at the leading point, one row, or a list of rows (one per obstacle
+            cluster) all of which must hold; None or [] means no obstacle data, no row.
         bounds : CommandBounds, optional
             Commands admissible in this step (default: the robot's limits). Narrower bounds
             that exclude the stop (acceleration limits) make ``fallback`` return the
@@ -324,33 +379,35 @@ class CBFQP:
         """
         theta = validate_pose(state)[2]
         u_nom = finite_array(u_nom, (2,), 'u_nom')
-        constraint = validate_constraint(constraint)
-        normal, bound = self._barrier_row(constraint)
+        constraints = validate_constraints(constraint)
+        normals, bounds_b = self._barrier_rows(constraints)
         cos_theta, sin_theta = math.cos(theta), math.sin(theta)
         box = self.limits.bounds() if bounds is None else bounds
         lateral = (self.distance * box.w_min, self.distance * box.w_max)
 
-        if self._admissible(u_nom, normal, bound, cos_theta, sin_theta, box, lateral):
+        if self._admissible(u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral):
             v, w = to_unicycle(u_nom, theta, self.distance)
-            return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraint, SOLVED, 0, 0.0,
-                                              '')
+            return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraints, SOLVED, 0,
+                                              0.0, '')
 
-        # CSC order: column u_x, column u_y, column s; rows barrier, v, L w, slack.
-        self._solver.update(
+        # CSC order: column u_x, column u_y, column s; rows barrier (K), v, L w, slack.
+        count = len(bounds_b)
+        solver = self._solver_for(count)
+        solver.update(
             q=np.array([-2.0 * u_nom[0], -2.0 * u_nom[1], self.slack_weight]),
-            Ax=np.array([normal[0], cos_theta, -sin_theta, 0.0,
-                         normal[1], sin_theta, cos_theta, 0.0,
-                         1.0, 0.0, 0.0, 1.0]),
-            l=np.array([bound, box.v_min, lateral[0], 0.0]),
-            u=np.array([np.inf, box.v_max, lateral[1], np.inf]))
+            Ax=np.concatenate([normals[:, 0], [cos_theta, -sin_theta, 0.0],
+                               normals[:, 1], [sin_theta, cos_theta, 0.0],
+                               np.ones(count), [0.0, 0.0, 1.0]]),
+            l=np.concatenate([bounds_b, [box.v_min, lateral[0], 0.0]]),
+            u=np.concatenate([np.full(count, np.inf), [box.v_max, lateral[1], np.inf]]))
         start = time.perf_counter()
-        result = self._solver.solve(raise_error=False)
+        result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if not _succeeded(result):
             # A warm start from a very different previous problem can stall ADMM near a
             # degenerate vertex; the same problem converges from a cold start.
-            self._solver.warm_start(x=np.zeros(_NUM_VARIABLES), y=np.zeros(_NUM_ROWS))
-            result = self._solver.solve(raise_error=False)
+            solver.warm_start(x=np.zeros(_NUM_VARIABLES), y=np.zeros(count + _LIMIT_ROWS))
+            result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
         solve_time = time.perf_counter() - start
         if not (_succeeded(result) or _nearly_converged(result)):
@@ -359,16 +416,16 @@ class CBFQP:
             u_brake = (np.zeros(2) if (v, w) == (0.0, 0.0)
                        else from_unicycle(v, w, theta, self.distance))
             return u_brake, self._status(
-                (v, w), u_brake, u_nom, constraint, FALLBACK, iterations, solve_time,
+                (v, w), u_brake, u_nom, constraints, FALLBACK, iterations, solve_time,
                 f'OSQP failed ({result.info.status}): braking')
         u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta, box)
-        if constraint is None:
+        if not constraints:
             status, reason = SOLVED, 'speed limits active'
-        elif bound - normal @ u_safe > SLACK_TOLERANCE:
+        elif max(b - n @ u_safe for n, b in zip(normals, bounds_b)) > SLACK_TOLERANCE:
             status, reason = RELAXED, 'barrier conflicts with the speed limits: row relaxed'
         else:
             status, reason = SOLVED, 'barrier or speed limits active'
-        return u_safe, self._status((v, w), u_safe, u_nom, constraint, status, iterations,
+        return u_safe, self._status((v, w), u_safe, u_nom, constraints, status, iterations,
                                     solve_time, reason)
 
     def certify_slow_down(self, state, u_nom, constraint, bounds=None):
@@ -376,10 +433,11 @@ class CBFQP:
 
         The ``slow_down`` filter policy (Nav2's collision monitor slows down the same way): the
         command keeps its direction and curvature, only its speed falls, down to a stop at the
-        margin. Each row (barrier, v, L w) is linear in s, so the admissible scales are an
+        margin. Each row (barrier rows, v, L w) is linear in s, so the admissible scales are an
         interval; the largest one is returned. When the barrier admits no scale within the
         limits (the robot is already inside the margin and backing off is not in the command's
-        direction) the scale that violates it least is returned, status ``relaxed``. When the
+        direction) the scale with the least largest row violation is returned (the smallest
+        such scale), status ``relaxed``. When the
         narrowed ``bounds`` admit no scale at all (acceleration limits exclude every command of
         this direction in one step) the answer is :meth:`certify`'s, and the reason says so.
 
@@ -387,8 +445,8 @@ class CBFQP:
         """
         theta = validate_pose(state)[2]
         u_nom = finite_array(u_nom, (2,), 'u_nom')
-        constraint = validate_constraint(constraint)
-        normal, bound = self._barrier_row(constraint)
+        constraints = validate_constraints(constraint)
+        normals, bounds_b = self._barrier_rows(constraints)
         box = self.limits.bounds() if bounds is None else bounds
         v_nom, w_nom = to_unicycle(u_nom, theta, self.distance)
         low, high = 0.0, 1.0
@@ -399,13 +457,15 @@ class CBFQP:
             u_safe, status = self.certify(state, u_nom, constraint, bounds)
             return u_safe, replace(status, reason='slow_down: no slower command of this '
                                    'direction is reachable; minimal deviation: ' + status.reason)
-        approach = float(normal @ u_nom)
-        barrier_low, barrier_high = _scale_interval(low, high, approach, bound, math.inf)
+        approaches = [float(normal @ u_nom) for normal in normals]
+        barrier_low, barrier_high = low, high
+        for approach, bound in zip(approaches, bounds_b):
+            barrier_low, barrier_high = _scale_interval(barrier_low, barrier_high,
+                                                        approach, bound, math.inf)
         if barrier_low <= barrier_high:
             scale, status = barrier_high, SOLVED
         else:
-            # Least violation of approach * s >= bound over [low, high].
-            scale, status = (high if approach > 0.0 else low), RELAXED
+            scale, status = _least_violation_scale(low, high, approaches, bounds_b), RELAXED
         u_safe = scale * u_nom
         if scale == 1.0:
             reason = ''
@@ -414,7 +474,7 @@ class CBFQP:
         else:
             reason = ('inside the margin and the command does not lead out: slowed down to '
                       f'{100.0 * scale:.0f} %')
-        return u_safe, self._status((scale * v_nom, scale * w_nom), u_safe, u_nom, constraint,
+        return u_safe, self._status((scale * v_nom, scale * w_nom), u_safe, u_nom, constraints,
                                     status, 0, 0.0, reason)
 
     def _barrier_row(self, constraint):
@@ -431,11 +491,16 @@ class CBFQP:
         return constraint.grad / norm, float(np.clip(bound / norm, -ROW_BOUND_LIMIT,
                                                      ROW_BOUND_LIMIT))
 
-    def _admissible(self, u, normal, bound, cos_theta, sin_theta, box, lateral_bounds):
+    def _barrier_rows(self, constraints):
+        """Rows ``(normals (K, 2), bounds (K,))`` of the constraints; one inactive row if none."""
+        rows = [self._barrier_row(row) for row in constraints] or [self._barrier_row(None)]
+        return np.array([row[0] for row in rows]), np.array([row[1] for row in rows])
+
+    def _admissible(self, u, normals, bounds, cos_theta, sin_theta, box, lateral_bounds):
         """Whether ``u`` satisfies every row exactly (then it is the QP's solution)."""
         v = cos_theta * u[0] + sin_theta * u[1]
         lateral = -sin_theta * u[0] + cos_theta * u[1]
-        return (normal @ u >= bound and box.v_min <= v <= box.v_max
+        return (all(n @ u >= b for n, b in zip(normals, bounds)) and box.v_min <= v <= box.v_max
                 and lateral_bounds[0] <= lateral <= lateral_bounds[1])
 
     def _within_limits(self, u, theta, box):
@@ -453,14 +518,19 @@ class CBFQP:
 
     def _status(self, command, u_safe, u_nom, constraint, status, iterations, solve_time,
                 reason):
-        """Assemble the status of the returned command; the slack is measured on it."""
+        """Assemble the status of the returned command; the slack is measured on it.
+
+        With several rows, h and dh/dt are those of the row with the smallest h and the slack
+        is the largest violation.
+        """
         v, w = command
-        if constraint is None:
+        if not constraint:
             slack, h, dh_dt = 0.0, math.nan, math.nan
         else:
-            h, dh_dt = constraint.h, constraint.dh_dt
-            condition = float(constraint.grad @ u_safe) + dh_dt + self.alpha_gain * h
-            slack = max(0.0, -condition)
+            nearest = min(constraint, key=lambda row: row.h)
+            h, dh_dt = nearest.h, nearest.dh_dt
+            slack = max(max(0.0, -(float(row.grad @ u_safe) + row.dh_dt
+                                   + self.alpha_gain * row.h)) for row in constraint)
         return CertifyStatus(status=status, v=v, w=w, slack=slack,
                              deviation=float(np.hypot(*(u_safe - u_nom))), h=h, dh_dt=dh_dt,
                              iterations=iterations, solve_time=solve_time, reason=reason)

@@ -21,7 +21,8 @@ from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES
-from dlgp_cbf_ros.nodes.clouds import make_cloud, read_cloud
+from dlgp_cbf_ros.nodes.clouds import read_cloud
+from dlgp_cbf_ros.nodes.constraint_cloud import make_constraint_cloud, MAX_CONSTRAINT_ROWS
 from dlgp_cbf_ros.nodes.input_checks import check_values, MAX_COORDINATE, MAX_SPEED, odometry_pose
 from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
 from dlgp_cbf_ros.nodes.messages import make_status, stamp_key, stamp_to_sec
@@ -30,7 +31,6 @@ from dlgp_cbf_ros.nodes.qos import MAP_QOS, sensor_qos, STAGE_QOS
 
 NODE_NAME = 'barrier_node'
 CELL_FIELDS = ('x', 'y', 'vx', 'vy')
-CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 
 PARAMETERS = (
     ParamSpec('barrier', 'dlgp_cbf', 'Barrier function', choices=BARRIERS),
@@ -61,6 +61,10 @@ PARAMETERS = (
     ParamSpec('safety_margin', 0.1, 'DLGP-CBF+ clearance between that disc and the obstacle '
               'cells: h = 0 at footprint_radius + safety_margin from them', 0.0, 5.0, unit='m'),
     ParamSpec('plus_nugget', 1e-6, 'DLGP-CBF+ term added to the diagonal of K', 0.0, 1.0),
+    ParamSpec('plus_max_rows', 1, 'DLGP-CBF+ constraint rows: 1 = one barrier over all cells; '
+              'K > 1 = one barrier per obstacle cluster (cells nearer than 2 (footprint_radius '
+              '+ safety_margin) linked), the K with the smallest h published', 1,
+              MAX_CONSTRAINT_ROWS),
     ParamSpec('gp_length_scale', 0.17, 'GP-CBF kernel length scale', 0.01, 100.0, unit='m'),
     ParamSpec('gp_noise', 1e-4, 'GP-CBF noise variance sigma_y^2 on the diagonal of K', 0.0,
               1.0),
@@ -224,19 +228,15 @@ class BarrierNode(ManagedNode):
             self._fitted_cells = cells
         distance = self.params.leading_point_distance
         leading = robot + distance * np.array([math.cos(yaw), math.sin(yaw)])
-        value = self.barrier.evaluate(leading)
+        rows = self.barrier.evaluate_rows(leading)
         out_header = Header(stamp=odom_header.stamp, frame_id=odom_header.frame_id or 'odom')
-        if value.constrained:
-            columns = {'x': [leading[0]], 'y': [leading[1]], 'h': [value.h],
-                       'grad_x': [value.grad[0]], 'grad_y': [value.grad[1]],
-                       'dh_dt': [value.dh_dt]}
-        else:
-            columns = {name: [] for name in CONSTRAINT_FIELDS}
-        self.constraint_pub.publish(make_cloud(out_header, columns, dtype=np.float64))
+        self.constraint_pub.publish(make_constraint_cloud(out_header, leading, rows))
+        count = len(rows.h)
         fit = self.barrier.fit_status
         level = DiagnosticStatus.WARN if fit.degraded else DiagnosticStatus.OK
-        self._report(level, f'{value.status.value}; {fit.message}',
-                     {'h': float(value.h), 'dh_dt': float(value.dh_dt),
+        nearest = (float(rows.h[0]), float(rows.dh_dt[0])) if count else (math.inf, 0.0)
+        self._report(level, f'{rows.status.value}; {count} row(s); {fit.message}',
+                     {'h': nearest[0], 'dh_dt': nearest[1], 'rows': count,
                       'n_cells': len(points), 'n_fit': fit.n_points, 'n_used': fit.n_used,
                       'nugget': float(fit.nugget)})
 

@@ -46,9 +46,11 @@ from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, g
                                           GridPlanner, NOMINALS, PlannerSettings)
 from dlgp_cbf_ros.control.stall import StallDetector
 from dlgp_cbf_ros.nodes.clouds import read_cloud
+from dlgp_cbf_ros.nodes.constraint_cloud import constraint_from_cloud
 from dlgp_cbf_ros.nodes.input_checks import (check_frame, check_values, InputRejected,
                                              MAX_ACCELERATION, MAX_COORDINATE, MAX_SPEED,
-                                             odometry_pose, QUATERNION_TOLERANCE)
+                                             odometry_pose, QUATERNION_TOLERANCE,
+                                             WORLD_FRAME)
 from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
 from dlgp_cbf_ros.nodes.messages import make_status, stamp_key, stamp_to_sec, yaw_of
 from dlgp_cbf_ros.nodes.parameters import ParamSpec
@@ -59,12 +61,9 @@ CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
 STOPPED = 'stopped'
 FILTER_POLICIES = ('slow_down', 'minimal_deviation')
-CONSTRAINT_FIELDS = ('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt')
 # Unmatched stamps kept while waiting for their partner (a few seconds of messages); also the
 # bound on the planning inputs kept and on the steps waiting for their map.
 PAIR_BUFFER = 50
-# Frame of every world-frame input (odometry, constraint, tracks, map, goal).
-WORLD_FRAME = 'odom'
 # Largest map accepted (cells): 200 m x 200 m at 0.1 m.
 MAX_MAP_CELLS = 4_000_000
 # A published command may exceed the limits by this much (solver rounding) [m/s, rad/s].
@@ -158,31 +157,6 @@ PARAMETERS = (
 )
 
 DESCRIPTION = __doc__.strip().splitlines()[0]
-
-
-def constraint_from_cloud(msg):
-    """Return ``(point, (h, grad, dh_dt))`` or None for an empty cloud (no constraint).
-
-    Raises
-    ------
-    InputRejected
-        ``wrong_frame`` unless in odom; as :func:`~dlgp_cbf_ros.nodes.clouds.read_cloud`;
-        ``bad_shape`` for more than one point; ``non_finite``; ``out_of_range`` for an
-        evaluation point beyond ``MAX_COORDINATE``.
-    """
-    check_frame(msg.header.frame_id, WORLD_FRAME, 'barrier/constraint')
-    if msg.width * msg.height == 0:
-        return None
-    columns = read_cloud(msg, CONSTRAINT_FIELDS)
-    if len(columns['h']) != 1:
-        raise InputRejected('bad_shape', 'barrier/constraint must hold 0 or 1 point, got '
-                            f'{len(columns["h"])}')
-    values = {name: float(columns[name][0]) for name in CONSTRAINT_FIELDS}
-    check_values(list(values.values()), 'barrier constraint')
-    point = check_values([values['x'], values['y']], 'constraint evaluation point',
-                         MAX_COORDINATE)
-    return point, (values['h'], np.array([values['grad_x'], values['grad_y']]),
-                   values['dh_dt'])
 
 
 # Bound of each TRACK_FIELDS column (None: finite only).

@@ -26,6 +26,8 @@ MAX_CLOUD_POINTS = 200_000
 CLOCK_RESET_JUMP = 1.0
 # The REP-105 world frames (a sensor frame is none of them).
 WORLD_FRAMES = ('earth', 'map', 'odom')
+# Frame of every world-frame input of the controller (odometry, constraint, tracks, map, goal).
+WORLD_FRAME = 'odom'
 
 IN_ORDER = 'in_order'
 CLOCK_RESET = 'clock_reset'
