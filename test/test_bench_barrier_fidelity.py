@@ -238,3 +238,16 @@ def test_wall_ends_and_back_are_not_seen_even_beside_a_hit():
     front = shape.normals[:, 0] < -0.5
     assert shape.seen[front].mean() > 0.95
     assert not shape.seen[~front].any()
+
+
+def test_rows_variant_puts_h_zero_where_the_single_barrier_does_on_two_cylinders():
+    geometry = fidelity.two_cylinders(1.0, 0.8, NO_OFFSET)
+    single = fidelity.configured_barrier('dlgp_cbf_plus')
+    rows = fidelity.configured_barrier('dlgp_cbf_plus', 'plus_rows4', plus_max_rows=4)
+    assert rows.barrier.max_rows == 4 and rows.name == 'plus_rows4'
+    result = fidelity.evaluate_geometry(geometry, [single, rows], 0.1, 0)['barriers']
+    assert rows.barrier.cluster_count == 2
+    np.testing.assert_allclose(result['plus_rows4']['crossing'],
+                               result['dlgp_cbf_plus']['crossing'], atol=1e-6)
+    with pytest.raises(ValueError, match='no parameter'):
+        fidelity.configured_barrier('dlgp_cbf_plus', plus_max_row=4)

@@ -231,6 +231,26 @@ def test_every_row_of_a_several_row_constraint_binds(harness_factory, spin):
     assert float(harness.last_status()['h']) == 0.1
 
 
+@pytest.mark.parametrize('braking', [False, True])
+def test_braking_distance_slows_a_fast_robot_earlier_and_reports_the_plain_h(
+        harness_factory, spin, braking):
+    harness = harness_factory(mode='filter', filter_policy='slow_down', alpha_gain=1.0,
+                              braking_distance=braking, max_linear_accel=1.0)
+    harness.send_cmd_in(spin, 0.5)
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0])
+    harness.wait_commands(spin, 1)
+    assert harness.commands[-1].twist.linear.x == pytest.approx(0.5)
+    # Now a wall 0.2 m beyond the margin ahead; braking from 0.5 m/s takes 0.125 m, so the
+    # approach is held to alpha (0.2 - 0.125) m/s instead of alpha 0.2 m/s.
+    harness.publish_pair(100.05, [0.04, 0.0, 0.0], {'h': 0.2, 'grad': [-1.0, 0.0],
+                                                    'dh_dt': 0.0})
+    harness.wait_commands(spin, 2)
+    status = harness.last_status()
+    assert float(status['h']) == 0.2
+    expected = 0.075 if braking else 0.2
+    assert harness.commands[-1].twist.linear.x == pytest.approx(expected, abs=1e-9)
+
+
 def test_non_finite_twist_is_rejected_and_the_robot_stops(harness_factory, spin):
     harness = harness_factory(mode='filter')
     harness.send_cmd_in(spin, math.nan)

@@ -385,3 +385,43 @@ def test_slow_down_with_conflicting_rows_takes_the_scale_of_least_largest_violat
     assert status.status == RELAXED
     np.testing.assert_allclose(u_safe, [0.1, 0.0], atol=1e-12)
     assert status.slack == pytest.approx(0.3, abs=1e-12)
+
+
+def test_braking_distance_slows_down_earlier_when_driving_fast_at_a_wall():
+    wall_ahead = (0.2, np.array([-1.0, 0.0]), 0.0)   # 0.2 m beyond the margin, straight ahead
+    plain = CBFQP(WIDE_LIMITS, L, 1.0)
+    braking = CBFQP(WIDE_LIMITS, L, 1.0, braking_deceleration=1.0)
+    u_nom = np.array([0.8, 0.0])
+    # At rest the rows are unchanged: approach at alpha h = 0.2 m/s.
+    u_rest, _ = braking.certify_slow_down([0.0, 0.0, 0.0], u_nom, wall_ahead, speed=0.0)
+    u_plain, _ = plain.certify_slow_down([0.0, 0.0, 0.0], u_nom, wall_ahead, speed=0.5)
+    np.testing.assert_allclose(u_rest, [0.2, 0.0], atol=1e-12)
+    np.testing.assert_array_equal(u_plain, u_rest)
+    # At 0.5 m/s the braking distance 0.125 m is taken off: approach at most 0.075 m/s.
+    u_fast, status = braking.certify_slow_down([0.0, 0.0, 0.0], u_nom, wall_ahead, speed=0.5)
+    np.testing.assert_allclose(u_fast, [0.075, 0.0], atol=1e-12)
+    assert status.h == 0.2 and status.slack == 0.0
+
+
+@pytest.mark.parametrize('grad, speed', [
+    ([0.0, -1.0], 0.8),      # obstacle beside the direction of travel
+    ([1.0, 0.0], 0.8),       # obstacle behind, driving away from it
+    ([-1.0, 0.0], -0.1),     # obstacle ahead, backing away from it
+])
+def test_braking_distance_leaves_rows_alone_unless_the_robot_travels_towards_the_surface(
+        grad, speed):
+    row = (0.05, np.array(grad), -0.1)
+    u_nom = np.array([0.3, 0.1])
+    plain = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, 0.0], u_nom, row)
+    braking = CBFQP(PAPER_LIMITS, L, ALPHA, braking_deceleration=1.0).certify(
+        [0.0, 0.0, 0.0], u_nom, row, speed=speed)
+    np.testing.assert_allclose(braking[0], plain[0], atol=1e-9)
+
+
+def test_braking_distance_rejects_a_bad_deceleration_or_speed():
+    for deceleration in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match='braking_deceleration'):
+            CBFQP(PAPER_LIMITS, L, ALPHA, braking_deceleration=deceleration)
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA, braking_deceleration=1.0)
+    with pytest.raises(ValueError, match='speed'):
+        qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.1, [-1.0, 0.0], 0.0), speed=math.nan)

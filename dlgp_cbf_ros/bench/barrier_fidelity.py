@@ -1,6 +1,7 @@
 """Barrier fidelity: where h = 0 really lies on canonical geometries, as the LiDAR sees them.
 
-``python -m dlgp_cbf_ros.bench.barrier_fidelity [--barriers dlgp_cbf gp_cbf] [--quick]``
+``python -m dlgp_cbf_ros.bench.barrier_fidelity [--barriers dlgp_cbf gp_cbf] [--plus-rows K]
+[--quick]``
 
 Every geometry is a world (cylinders and boxes, 1 m tall) scanned once by the simulator's
 flattened VLP-16 (:mod:`dlgp_cbf_ros.sim.lidar`: 0.2 deg columns over 360 deg, 16 rings, range_min
@@ -38,7 +39,11 @@ Metrics per barrier x geometry (definitions in the docstrings of the metric func
   walking the midline (its own scan and fit at every 0.05 m);
 * Spearman rank correlation of h with the true distance over 0-3 m;
 * share of the 0.05-1 m band where grad h is flat or points the wrong way;
-* cost per control step (fit + one evaluate at N = 30), every barrier side by side.
+* cost per control step (fit + the rows at the leading point at N = 30), every barrier side by
+  side.
+
+``--plus-rows K`` adds DLGP-CBF+ with ``plus_max_rows: K`` (one barrier per obstacle cluster),
+named ``dlgp_cbf_plus_rowsK``; its field is its smallest row.
 
 Writes ``table.md``, ``table.json`` and ``fields.png`` into ``--out`` (``results/fidelity``).
 """
@@ -565,10 +570,17 @@ class BarrierUnderTest:
         return h, grad, getattr(value.status, 'value', str(value.status))
 
 
-def configured_barrier(name):
-    """Build the barrier ``name`` from its packaged config, exactly as the barrier node does."""
+def configured_barrier(name, label=None, **overrides):
+    """Build the barrier ``name`` from its packaged config, exactly as the barrier node does.
+
+    ``overrides`` replace parameters of the config (a variant, named ``label``).
+    """
     params = configured.load_barrier_config(name)
-    return BarrierUnderTest(name, params, configured.make_barrier(params))
+    for key, value in overrides.items():
+        if not hasattr(params, key):
+            raise ValueError(f'{name} has no parameter {key!r}')
+        setattr(params, key, value)
+    return BarrierUnderTest(label or name, params, configured.make_barrier(params))
 
 
 # --- one geometry --------------------------------------------------------------------------------
@@ -731,7 +743,7 @@ def step_costs(barriers, repeats, seed, points=COST_POINTS):
             configured.training_set(candidate.params, cells, zeros, robot)
             selected = time.perf_counter()
             candidate.barrier.fit(*training)
-            candidate.barrier.evaluate(leading)
+            candidate.barrier.evaluate_rows(leading)
             done = time.perf_counter()
             if repeat >= 5:  # the first calls warm caches and compiled code
                 times[candidate.name][0].append(selected - began)
@@ -870,11 +882,14 @@ def draw_fields(path, evaluated, names):
 
 # --- entry point ---------------------------------------------------------------------------------
 
-def run(barrier_names, out_dir, standoff, seed, quick):
+def run(barrier_names, out_dir, standoff, seed, quick, plus_rows=None):
     """Run the benchmark; write table.md, table.json and fields.png; return the JSON data."""
     settings = QUICK if quick else FULL
     began = time.perf_counter()
     barriers = [configured_barrier(name) for name in barrier_names]
+    if plus_rows is not None:
+        barriers.append(configured_barrier('dlgp_cbf_plus', f'dlgp_cbf_plus_rows{plus_rows}',
+                                           plus_max_rows=plus_rows))
     names = [candidate.name for candidate in barriers]
     geometries = canonical_geometries(standoff, settings['cylinder_radii'], seed)
     widths = np.round(np.arange(GAP_RANGE[0], GAP_RANGE[1] + 1e-9, settings['gap_step']), 3)
@@ -913,7 +928,9 @@ def run(barrier_names, out_dir, standoff, seed, quick):
     print(cost_table(costs), flush=True)
     draw_fields(out_dir / 'fields.png', evaluated, names)
     resolution, grid_size = perception_config()[:2]
-    command = ('python -m dlgp_cbf_ros.bench.barrier_fidelity --barriers ' + ' '.join(names)
+    command = ('python -m dlgp_cbf_ros.bench.barrier_fidelity --barriers '
+               + ' '.join(barrier_names)
+               + ('' if plus_rows is None else f' --plus-rows {plus_rows}')
                + f' --standoff {standoff} --seed {seed}' + (' --quick' if quick else ''))
     markdown = '\n'.join([
         f'Barrier fidelity (`{command}`): standoff {standoff} m, VLP-16 0.2 deg, '
@@ -947,12 +964,17 @@ def main(args=None):
     parser.add_argument('--standoff', type=float, default=0.8,
                         help='sensor distance before the front line of each geometry [m]')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--plus-rows', type=int, metavar='K',
+                        help='also DLGP-CBF+ with plus_max_rows K (rows per obstacle cluster)')
     parser.add_argument('--quick', action='store_true',
                         help='fewer cylinders, 0.1 m gap and field steps, fewer timing repeats')
     options = parser.parse_args(args)
     if not options.standoff > 0:
         parser.error(f'--standoff must be > 0, got {options.standoff}')
-    run(options.barriers, options.out, options.standoff, options.seed, options.quick)
+    if options.plus_rows is not None and not options.plus_rows >= 1:
+        parser.error(f'--plus-rows must be >= 1, got {options.plus_rows}')
+    run(options.barriers, options.out, options.standoff, options.seed, options.quick,
+        options.plus_rows)
 
 
 if __name__ == '__main__':

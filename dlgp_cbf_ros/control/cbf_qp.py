@@ -183,7 +183,9 @@ class CertifyStatus:
     v, w : float
         Unicycle command realising ``u_safe`` [m/s, rad/s]; always within the limits.
     slack : float
-        max(0, -(grad h . u + dh/dt + alpha h)) for the returned u [1/s]; 0 without constraint.
+        max(0, -(grad h . u + dh/dt + alpha h)) for the returned u [1/s], the largest over the
+        rows as imposed (h at the braking stop point with ``braking_deceleration``); 0 without
+        constraint.
     deviation : float
         |u_safe - u_nom| [m/s].
     h, dh_dt : float
@@ -314,9 +316,17 @@ class CBFQP:
         (0.2 for DLGP-CBF, 1 for GP-CBF as published).
     slack_weight : float
         Linear penalty on the normalised slack [m/s per m/s], > 0.
+    braking_deceleration : float or None
+        With a deceleration a [m/s^2] (> 0), every row's h is taken at the point where the
+        robot would stop if it braked now: h + d min(0, grad h . e), d = v^2 / (2 a) the braking
+        distance at the current speed v (``speed`` of :meth:`certify`) and e the direction of
+        travel (a first-order Taylor step along it; moving away earns nothing). The filter then
+        slows down before a surface it approaches fast, and the stop is still at h = 0 (d = 0 at
+        rest). None (default): the rows as given, the paper's CBF-QP.
     """
 
-    def __init__(self, limits, leading_point_distance, alpha_gain, slack_weight=100.0):
+    def __init__(self, limits, leading_point_distance, alpha_gain, slack_weight=100.0,
+                 braking_deceleration=None):
         if not (math.isfinite(alpha_gain) and alpha_gain > 0.0):
             raise ValueError(f'alpha_gain must be positive and finite, got {alpha_gain}')
         if not (math.isfinite(slack_weight) and slack_weight > 0.0):
@@ -324,7 +334,12 @@ class CBFQP:
         self.limits = limits
         self.distance = validate_distance(leading_point_distance)
         self.alpha_gain = float(alpha_gain)
+        if braking_deceleration is not None and not (math.isfinite(braking_deceleration)
+                                                     and braking_deceleration > 0.0):
+            raise ValueError('braking_deceleration must be None or positive and finite, got '
+                             f'{braking_deceleration}')
         self.slack_weight = float(slack_weight)
+        self.braking_deceleration = braking_deceleration
         self._solvers = {1: self._setup_solver(1)}
 
     def _solver_for(self, barrier_rows):
@@ -349,7 +364,7 @@ class CBFQP:
                      polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
         return solver
 
-    def certify(self, state, u_nom, constraint, bounds=None):
+    def certify(self, state, u_nom, constraint, bounds=None, speed=0.0):
         """Return the admissible leading point velocity closest to ``u_nom``.
 
         Parameters
@@ -365,6 +380,9 @@ class CBFQP:
             Commands admissible in this step (default: the robot's limits). Narrower bounds
             that exclude the stop (acceleration limits) make ``fallback`` return the
             admissible command nearest to a stop instead of the stop.
+        speed : float
+            The robot's current linear speed v [m/s] (the command being executed); used only
+            with ``braking_deceleration``.
 
         Returns
         -------
@@ -380,15 +398,16 @@ class CBFQP:
         theta = validate_pose(state)[2]
         u_nom = finite_array(u_nom, (2,), 'u_nom')
         constraints = validate_constraints(constraint)
-        normals, bounds_b = self._barrier_rows(constraints)
+        imposed = self._imposed(constraints, theta, speed)
+        normals, bounds_b = self._barrier_rows(imposed)
         cos_theta, sin_theta = math.cos(theta), math.sin(theta)
         box = self.limits.bounds() if bounds is None else bounds
         lateral = (self.distance * box.w_min, self.distance * box.w_max)
 
         if self._admissible(u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral):
             v, w = to_unicycle(u_nom, theta, self.distance)
-            return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraints, SOLVED, 0,
-                                              0.0, '')
+            return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraints, imposed,
+                                              SOLVED, 0, 0.0, '')
 
         # CSC order: column u_x, column u_y, column s; rows barrier (K), v, L w, slack.
         count = len(bounds_b)
@@ -416,7 +435,7 @@ class CBFQP:
             u_brake = (np.zeros(2) if (v, w) == (0.0, 0.0)
                        else from_unicycle(v, w, theta, self.distance))
             return u_brake, self._status(
-                (v, w), u_brake, u_nom, constraints, FALLBACK, iterations, solve_time,
+                (v, w), u_brake, u_nom, constraints, imposed, FALLBACK, iterations, solve_time,
                 f'OSQP failed ({result.info.status}): braking')
         u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta, box)
         if not constraints:
@@ -425,10 +444,10 @@ class CBFQP:
             status, reason = RELAXED, 'barrier conflicts with the speed limits: row relaxed'
         else:
             status, reason = SOLVED, 'barrier or speed limits active'
-        return u_safe, self._status((v, w), u_safe, u_nom, constraints, status, iterations,
-                                    solve_time, reason)
+        return u_safe, self._status((v, w), u_safe, u_nom, constraints, imposed, status,
+                                    iterations, solve_time, reason)
 
-    def certify_slow_down(self, state, u_nom, constraint, bounds=None):
+    def certify_slow_down(self, state, u_nom, constraint, bounds=None, speed=0.0):
         """Return ``s * u_nom`` with the largest speed scale s in [0, 1] the rows admit.
 
         The ``slow_down`` filter policy (Nav2's collision monitor slows down the same way): the
@@ -446,7 +465,8 @@ class CBFQP:
         theta = validate_pose(state)[2]
         u_nom = finite_array(u_nom, (2,), 'u_nom')
         constraints = validate_constraints(constraint)
-        normals, bounds_b = self._barrier_rows(constraints)
+        imposed = self._imposed(constraints, theta, speed)
+        normals, bounds_b = self._barrier_rows(imposed)
         box = self.limits.bounds() if bounds is None else bounds
         v_nom, w_nom = to_unicycle(u_nom, theta, self.distance)
         low, high = 0.0, 1.0
@@ -454,7 +474,7 @@ class CBFQP:
                                         (w_nom, box.w_min, box.w_max)):
             low, high = _scale_interval(low, high, rate, row_low, row_high)
         if low > high:
-            u_safe, status = self.certify(state, u_nom, constraint, bounds)
+            u_safe, status = self.certify(state, u_nom, constraint, bounds, speed)
             return u_safe, replace(status, reason='slow_down: no slower command of this '
                                    'direction is reachable; minimal deviation: ' + status.reason)
         approaches = [float(normal @ u_nom) for normal in normals]
@@ -475,7 +495,7 @@ class CBFQP:
             reason = ('inside the margin and the command does not lead out: slowed down to '
                       f'{100.0 * scale:.0f} %')
         return u_safe, self._status((scale * v_nom, scale * w_nom), u_safe, u_nom, constraints,
-                                    status, 0, 0.0, reason)
+                                    imposed, status, 0, 0.0, reason)
 
     def _barrier_row(self, constraint):
         """Normalised barrier row ``(n, b)`` meaning n . u >= b (b = -inf without constraint).
@@ -490,6 +510,18 @@ class CBFQP:
             return np.zeros(2), float(np.clip(bound, -ROW_BOUND_LIMIT, ROW_BOUND_LIMIT))
         return constraint.grad / norm, float(np.clip(bound / norm, -ROW_BOUND_LIMIT,
                                                      ROW_BOUND_LIMIT))
+
+    def _imposed(self, constraints, theta, speed):
+        """The rows as imposed: h at the braking stop point with ``braking_deceleration``."""
+        if self.braking_deceleration is None or not constraints:
+            return constraints
+        speed = float(speed)
+        if not math.isfinite(speed):
+            raise ValueError(f'speed must be finite, got {speed}')
+        distance = speed * speed / (2.0 * self.braking_deceleration)
+        direction = math.copysign(1.0, speed) * np.array([math.cos(theta), math.sin(theta)])
+        return tuple(row._replace(h=row.h + distance * min(0.0, float(row.grad @ direction)))
+                     for row in constraints)
 
     def _barrier_rows(self, constraints):
         """Rows ``(normals (K, 2), bounds (K,))`` of the constraints; one inactive row if none."""
@@ -516,21 +548,21 @@ class CBFQP:
             return u, v, w
         return from_unicycle(clipped_v, clipped_w, theta, self.distance), clipped_v, clipped_w
 
-    def _status(self, command, u_safe, u_nom, constraint, status, iterations, solve_time,
-                reason):
+    def _status(self, command, u_safe, u_nom, constraints, imposed, status, iterations,
+                solve_time, reason):
         """Assemble the status of the returned command; the slack is measured on it.
 
-        With several rows, h and dh/dt are those of the row with the smallest h and the slack
-        is the largest violation.
+        With several rows, h and dh/dt are those of the row with the smallest h (as given, not
+        as imposed) and the slack is the largest violation of an imposed row.
         """
         v, w = command
-        if not constraint:
+        if not constraints:
             slack, h, dh_dt = 0.0, math.nan, math.nan
         else:
-            nearest = min(constraint, key=lambda row: row.h)
+            nearest = min(constraints, key=lambda row: row.h)
             h, dh_dt = nearest.h, nearest.dh_dt
             slack = max(max(0.0, -(float(row.grad @ u_safe) + row.dh_dt
-                                   + self.alpha_gain * row.h)) for row in constraint)
+                                   + self.alpha_gain * row.h)) for row in imposed)
         return CertifyStatus(status=status, v=v, w=w, slack=slack,
                              deviation=float(np.hypot(*(u_safe - u_nom))), h=h, dh_dt=dh_dt,
                              iterations=iterations, solve_time=solve_time, reason=reason)

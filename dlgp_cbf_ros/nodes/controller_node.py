@@ -98,8 +98,13 @@ PARAMETERS = (
     ParamSpec('reachable_commands', False, 'CBF-QP: certify only commands reachable from the '
               'previous one within the time to the next (max_linear_accel, max_angular_accel); '
               'false: any command within the speed limits, as published'),
-    ParamSpec('max_linear_accel', 1.0, 'robot acceleration limit of v (reachable_commands; the '
-              'launcher sets the preset value)', 0.01, 100.0, unit='m/s^2'),
+    ParamSpec('braking_distance', False, 'CBF-QP: take each barrier row at the braking stop '
+              'point, h + v^2 / (2 max_linear_accel) min(0, grad h . e) at the current speed v '
+              'along the direction of travel e (slows down earlier when fast; stops at h = 0 as '
+              'before); false: the rows as given, as published'),
+    ParamSpec('max_linear_accel', 1.0, 'robot acceleration limit of v (reachable_commands, '
+              'braking_distance; the launcher sets the preset value)', 0.01, 100.0,
+              unit='m/s^2'),
     ParamSpec('max_angular_accel', 4.0, 'robot acceleration limit of w (reachable_commands; the '
               'launcher sets the preset value)', 0.01, 1000.0, unit='rad/s^2'),
     ParamSpec('goal', [math.nan, math.nan], 'goal [x, y] in odom; NaN: wait for goal_pose',
@@ -261,7 +266,8 @@ class ControllerNode(ManagedNode):
                 max_angular_speed=p.max_angular_speed, min_linear_speed=p.min_linear_speed,
                 goal_tolerance=p.goal_tolerance, max_iter=p.mpc_max_iter))
         else:
-            self.qp = CBFQP(self.limits, p.leading_point_distance, p.alpha_gain, p.slack_weight)
+            self.qp = CBFQP(self.limits, p.leading_point_distance, p.alpha_gain, p.slack_weight,
+                            p.max_linear_accel if p.braking_distance else None)
         self.nominal = GoToGoal(p.nominal_speed, p.goal_tolerance, p.slowdown_distance)
         self.planner = None
         if p.nominal == 'planner':
@@ -663,7 +669,8 @@ class ControllerNode(ManagedNode):
             reason_prefix = 'goal reached; ' if nominal.reached else ''
         certify = (self.qp.certify_slow_down
                    if p.mode == 'filter' and p.filter_policy == 'slow_down' else self.qp.certify)
-        u_safe, status = certify(pose, u_nom, barrier, self.command_bounds(stamp))
+        u_safe, status = certify(pose, u_nom, barrier, self.command_bounds(stamp),
+                                 speed=self.last_command[0])
         self.counters['relaxed'] += status.status == RELAXED
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
