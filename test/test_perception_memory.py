@@ -301,3 +301,59 @@ def test_blind_cell_is_kept_while_one_beam_through_it_has_no_return_beyond():
     free = FreeSpace(ranges, angles, (0.0, 0.0, 0.0), range_min, RANGE_MAX)
     kept = memory.update(geometry, flat[:0], flat[:0], free, (0.0, 0.0, 0.0), PERIOD)
     assert list(kept.cells) == list(flat) and kept.cleared == 0
+
+
+def pass_by_in_the_blind_zone(params=None, duration=10.0):
+    """A circle at 0.3 m/s passes the standing robot 0.6 m away, through the 0.9 m blind zone.
+
+    Returns the track last measured before it vanished, when that was [s], and the results
+    after it.
+    """
+    mover = Circle((2.4, 0.6), 0.2, (-0.3, 0.0))
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [mover]) for k in range(int(duration / PERIOD))]
+    results = list(run(scenes, params))
+    last_seen, seen = max((t, track) for t, _, result in results for track in result.tracks
+                          if math.hypot(track.vx + 0.3, track.vy) < 0.1)
+    return mover, seen, last_seen, [(t, result) for t, _, result in results if t > last_seen]
+
+
+def test_mover_in_the_blind_zone_keeps_coasting_past_its_bounds_on_its_prediction():
+    mover, seen, last_seen, after = pass_by_in_the_blind_zone()
+    defaults = MemoryParams()
+    coasting = [(t, track) for t, result in after for track in result.memory.tracks
+                if track.id == seen.id]
+    # Reported on, on its prediction, beyond the 2 s coasting bound, while it is blind: its
+    # ellipse (the prediction grown by its uncertainty, up to the std bound) contains it.
+    beyond = [(t, track) for t, track in coasting if t - last_seen > defaults.track_timeout + 0.5]
+    assert beyond
+    for t, track in beyond:
+        truth = mover.centre(t)
+        assert math.hypot(track.x - truth[0], track.y - truth[1]) + mover.radius <= track.b
+        assert math.hypot(*truth) - mover.radius < VLP16_RANGE_MIN
+        assert track.b <= seen.b + defaults.track_max_std + 1e-9
+
+
+def test_mover_in_the_blind_zone_is_dropped_at_its_bounds_when_the_blind_backstop_is_shorter():
+    _, seen, last_seen, after = pass_by_in_the_blind_zone(
+        PerceptionParams(memory=MemoryParams(blind_timeout=0.5)))
+    alive = [t - last_seen for t, result in after
+             if any(track.id == seen.id for track in result.memory.tracks)]
+    assert alive and max(alive) <= MemoryParams().track_timeout + 1e-9
+
+
+def test_mover_gone_from_the_blind_zone_is_dropped_once_beams_return_from_beyond_it():
+    # The same pass, with a wall 2 m beside the robot behind the mover's path; the mover
+    # vanishes deep in the blind zone. The returns from the wall through its predicted
+    # core refute it, as they would refute a remembered blind cell.
+    mover, wall = Circle((2.4, 0.6), 0.2, (-0.3, 0.0)), Wall((-3.0, 2.0), (3.0, 2.0))
+
+    def shapes(t):
+        centre = mover.centre(t)
+        return [wall] + ([mover] if math.hypot(*centre) - mover.radius > 0.6 else [])
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), shapes(k * PERIOD)) for k in range(100)]
+    results = list(run(scenes))
+    vanished = min(t for t, _, _ in results if mover not in shapes(t))
+    movers = [(t, [track for track in result.memory.tracks if abs(track.vx) > 0.1])
+              for t, _, result in results]
+    assert any(tracks for t, tracks in movers if t < vanished)
+    assert not any(tracks for t, tracks in movers if t > vanished + 0.5)
