@@ -107,8 +107,8 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     assert_constraint(received[0], leading, value)
 
 
-def test_dlgp_cbf_plus_with_rows_publishes_one_row_per_obstacle_cluster(harness, executor,
-                                                                       spin):
+def test_dlgp_cbf_plus_with_rows_publishes_one_row_per_obstacle_cluster(
+        harness, executor, spin):
     _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
                                                   plus_max_rows=4,
                                                   downsample_strategy='nearest')

@@ -152,7 +152,7 @@ def _evaluate(positions, points, table, length_scale, zero_distance):
 
 @njit('int64[::1](float64[:, ::1], float64)', cache=True)
 def cluster_labels(points, link_distance):
-    """Connected components of the points, two points linked when nearer than ``link_distance``.
+    """Label the connected components of the points, linked when nearer than ``link_distance``.
 
     Parameters
     ----------

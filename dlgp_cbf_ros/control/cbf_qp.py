@@ -247,7 +247,7 @@ def _scale_interval(low, high, rate, row_low, row_high):
 
 
 def _least_violation_scale(low, high, rates, bounds):
-    """The s in [low, high] minimising max_k (bounds_k - rates_k s); the smallest on a tie.
+    """Return the s in [low, high] minimising max_k (bounds_k - rates_k s), smallest on a tie.
 
     The objective is convex and piecewise linear, so its minimum lies at an end of the
     interval or where two rows cross.
@@ -343,7 +343,7 @@ class CBFQP:
         self._solvers = {1: self._setup_solver(1)}
 
     def _solver_for(self, barrier_rows):
-        """The OSQP instance for ``barrier_rows`` rows (set up on first use, then kept)."""
+        """Return the OSQP instance for ``barrier_rows`` rows (set up on first use, then kept)."""
         if barrier_rows not in self._solvers:
             self._solvers[barrier_rows] = self._setup_solver(barrier_rows)
         return self._solvers[barrier_rows]
@@ -512,7 +512,7 @@ class CBFQP:
                                                      ROW_BOUND_LIMIT))
 
     def _imposed(self, constraints, theta, speed):
-        """The rows as imposed: h at the braking stop point with ``braking_deceleration``."""
+        """Return the rows as imposed: h at the braking stop point (``braking_deceleration``)."""
         if self.braking_deceleration is None or not constraints:
             return constraints
         speed = float(speed)

@@ -318,7 +318,7 @@ class Tracker:
         return assigned
 
     def _kept_in_blind_zone(self, expired, in_blind_zone):
-        """The expired moving tracks that keep coasting where no beam can see them."""
+        """Return the expired moving tracks that keep coasting where no beam can see them."""
         p = self.params
         candidates = [track for track in expired
                       if p.blind_coast_time > 0.0 and track.confirmed(p.confirm_hits)
