@@ -9,8 +9,11 @@ barrier_node:
     safety_margin: 0.1
     plus_nugget: 1.0e-6
     # Constraint rows: 1 = one barrier over all cells (a single QP row); K > 1 = one barrier
-    # per obstacle cluster, the K nearest as K rows (docs/barrier.md, Rows per obstacle cluster).
-    plus_max_rows: 1
+    # per obstacle cluster, the K with the smallest h as K rows (docs/barrier.md, Rows per
+    # obstacle cluster). 4 rows with the controller's braking_distance: at-fault collisions 21 -> 15
+    # on 100 random + 100 clutter worlds, 4 -> 1 with 150 ms command latency
+    # (docs/experiment_and_campaigns.md, Campaign: DLGP-CBF+ rows per cluster and braking distance).
+    plus_max_rows: 4
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U

@@ -14,6 +14,10 @@ controller_node:
     # swings w between +-2.84 rad/s step to step near obstacles and the robot cannot follow:
     # 4 of the 8 at-fault collisions of the first random-world campaign (docs/experiment_and_campaigns.md).
     reachable_commands: true
+    # Impose every barrier row at the braking stop point: h + v^2 / (2 max_linear_accel)
+    # min(0, grad h . e) (docs/controller.md, The QP and the slack policy). Slows down before a
+    # surface approached fast; the stop is still at h = 0.
+    braking_distance: true
     slack_weight: 100.0
     max_linear_speed: 0.22
     min_linear_speed: -0.1

@@ -115,16 +115,14 @@ PARAMETERS = (
     ParamSpec('memory_timeout', 10.0, 'a remembered cell outside the blind zone is forgotten '
               'this long after it was last seen', 0.1, 600.0, unit='s'),
     ParamSpec('memory_blind_timeout', 600.0, 'the same bound inside the blind zone (nearer '
-              'than range_min): a backstop, the travel bound is the one that matters there; '
-              'also the bound of a coasting mover kept in the blind zone', 0.1, 3600.0,
-              unit='s'),
+              'than range_min): a backstop, the travel bound is the one that matters there',
+              0.1, 3600.0, unit='s'),
     ParamSpec('memory_max_travel', 10.0, 'a remembered cell is forgotten once the robot has '
               'travelled this far since it was last seen (path + range_min x rotation)', 0.1,
               1000.0, unit='m'),
     ParamSpec('memory_track_timeout', 2.0, 'a confirmed track hidden from the scan coasts '
-              '(reported at its prediction) for at most this long (replaces max_misses; a mover '
-              'whose core is in the blind zone and not refuted by returns from beyond it '
-              'coasts on)', 0.01, 60.0, unit='s'),
+              '(reported at its prediction) for at most this long (replaces max_misses)', 0.01,
+              60.0, unit='s'),
     ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
               'predicted centre exceeds this', 0.01, 10.0, unit='m'),
 )

@@ -8,7 +8,6 @@ cells (:mod:`~dlgp_cbf_ros.perception.memory`).
 """
 
 from dataclasses import dataclass, field, replace
-import functools
 import math
 
 import numpy as np
@@ -211,8 +210,7 @@ class PerceptionPipeline:
         if self.params.memory is not None:
             self.memory = ObstacleMemory(self.params.memory)
             tracker_params = replace(tracker_params, coast_time=self.params.memory.track_timeout,
-                                     coast_max_std=self.params.memory.track_max_std,
-                                     blind_coast_time=self.params.memory.blind_timeout)
+                                     coast_max_std=self.params.memory.track_max_std)
         self.tracker = Tracker(tracker_params)
         self.last_stamp = None
 
@@ -279,12 +277,7 @@ class PerceptionPipeline:
             measurements.append(measure_cluster(occupancy.centres[members],
                                                 endpoints.points[in_cluster],
                                                 endpoints.sensor_xy, p.shape, occluded))
-        free_space = in_blind_zone = None
-        if self.memory is not None:
-            free_space = FreeSpace(ranges, angles, sensor_pose(pose, p.scan_offset), range_min,
-                                   range_max)
-            in_blind_zone = functools.partial(self._in_blind_zone, free_space, geometry)
-        assigned = self.tracker.step(measurements, dt, in_blind_zone)
+        assigned = self.tracker.step(measurements, dt)
         if self.tracker.limit_reached:
             reasons.append(f'track limit {p.tracker.max_tracks} reached: obstacles untracked')
 
@@ -300,6 +293,8 @@ class PerceptionPipeline:
             track_ids[members] = estimate.id
         memory, counts = None, (0, 0, 0)
         if self.memory is not None:
+            free_space = FreeSpace(ranges, angles, sensor_pose(pose, p.scan_offset), range_min,
+                                   range_max)
             memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
                                             track_ids, tracks)
         status = PerceptionStatus(bool(reasons), tuple(reasons), len(endpoints.points),
@@ -311,20 +306,6 @@ class PerceptionPipeline:
 
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
-
-    def _in_blind_zone(self, free_space, geometry, tracks):
-        """Which coasting tracks' cores lie in the blind zone with no beam returning through them.
-
-        The evidence of a remembered blind cell (memory module docstring) applied to a mover: a
-        track is kept past its coasting bounds while part of its core (radius b / 2) is nearer
-        than ``range_min`` to the sensor and not every beam through the core returned from
-        beyond it.
-        """
-        shapes = [track.filter.ellipse(self.tracker.params.min_semi_axis) for track in tracks]
-        cores = np.array([track.filter.centre for track in tracks])
-        half = np.array([0.5 * max(shape.b, geometry.resolution) for shape in shapes])
-        distance = np.hypot(*(cores - free_space.sensor_xy).T)
-        return (distance - half < free_space.range_min) & ~free_space.returned_beyond(cores, half)
 
     def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks):
         """Update the memory and merge it with this scan: ``(MemoryOutput, status counts)``."""
@@ -344,10 +325,7 @@ class PerceptionPipeline:
             half = np.array([0.5 * max(shape.b, geometry.resolution) for shape in shapes])
             extent = np.array([shape.a for shape in shapes]) + geometry.resolution
             reach, rho = free_space.reach(cores, half)
-            # In the blind zone only returns from beyond a core refute it (a beam without a
-            # return proves nothing there), as for a remembered blind cell.
-            blind = rho - half < free_space.range_min
-            free = np.where(blind, free_space.returned_beyond(cores, half), reach > rho + half)
+            free = reach > rho + half
             seen_merged = ~free & (reach >= rho - extent)
             misses = np.array([track.misses for track in coasting])
             gone = free | (seen_merged & (misses > tracker.params.max_misses))

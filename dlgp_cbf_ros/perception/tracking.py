@@ -65,11 +65,6 @@ class TrackerParams:
         and covariance (see :meth:`Tracker.step`).
     coast_max_std : float
         Largest standard deviation (major axis) of a coasting track's predicted centre [m].
-    blind_coast_time : float
-        > 0: a coasting track reported moving that reaches ``coast_time`` or
-        ``coast_max_std`` while ``Tracker.step``'s ``in_blind_zone`` says it is where no beam
-        can see it keeps coasting on its prediction, up to this long unseen [s] (its reported
-        growth stops at ``coast_max_std``). 0 (default): the bounds apply everywhere.
     min_semi_axis : float
         Lower bound of reported semi-axes [m].
     kalman : KalmanParams
@@ -84,7 +79,6 @@ class TrackerParams:
     velocity_window: float = 1.0
     coast_time: float = 0.0
     coast_max_std: float = math.inf
-    blind_coast_time: float = 0.0
     min_semi_axis: float = 0.05
     kalman: KalmanParams = KalmanParams()
 
@@ -243,7 +237,7 @@ class Tracker:
                 return label
         return None
 
-    def step(self, measurements, dt, in_blind_zone=None):
+    def step(self, measurements, dt):
         """Predict every track by ``dt`` [s], associate, update, create and delete tracks.
 
         Parameters
@@ -252,10 +246,6 @@ class Tracker:
             This frame's obstacles.
         dt : float
             Time since the previous frame [s]; None for the first frame (no prediction).
-        in_blind_zone : callable, optional
-            ``in_blind_zone(tracks) -> bool array``: which of these coasting tracks no beam of
-            this frame can see or refute (``blind_coast_time``; the pipeline asks the scan's
-            free-space evidence). None: none is.
 
         Returns
         -------
@@ -293,15 +283,14 @@ class Tracker:
                     track.update(measurements[col])
                     assigned[col] = track
                     matched_tracks.add(row)
-        survivors, expired = [], []
+        survivors = []
         for index, track in enumerate(self.tracks):
             if index not in matched_tracks:
                 track.misses += 1
                 if self._expired(track):
-                    expired.append(track)
                     continue
             survivors.append(track)
-        self.tracks = survivors + self._kept_in_blind_zone(expired, in_blind_zone)
+        self.tracks = survivors
         self.limit_reached = False
         for index, measurement in enumerate(measurements):
             if assigned[index] is None:
@@ -316,17 +305,6 @@ class Tracker:
             if track is not None:
                 track.classify(p.velocity_significance, p.velocity_window)
         return assigned
-
-    def _kept_in_blind_zone(self, expired, in_blind_zone):
-        """Return the expired moving tracks that keep coasting where no beam can see them."""
-        p = self.params
-        candidates = [track for track in expired
-                      if p.blind_coast_time > 0.0 and track.confirmed(p.confirm_hits)
-                      and track.moving and track.unseen_time <= p.blind_coast_time + 1e-9]
-        if not candidates or in_blind_zone is None:
-            return []
-        blind = np.asarray(in_blind_zone(candidates), dtype=bool)
-        return [track for track, keep in zip(candidates, blind) if keep]
 
     def _expired(self, track):
         """Whether an unseen track is deleted now (see ``TrackerParams.coast_time``)."""
@@ -368,8 +346,7 @@ class Tracker:
         ellipse = kalman.ellipse(self.params.min_semi_axis)
         growth = 0.0
         if track.misses:
-            std = min(centre_std(kalman.centre_covariance), self.params.coast_max_std)
-            growth = max(0.0, std - track.std_at_update)
+            growth = max(0.0, centre_std(kalman.centre_covariance) - track.std_at_update)
         return TrackEstimate(track.id, ellipse.cx, ellipse.cy, ellipse.a + growth,
                              ellipse.b + growth, ellipse.theta, float(velocity[0]),
                              float(velocity[1]), float(acceleration[0]), float(acceleration[1]),
