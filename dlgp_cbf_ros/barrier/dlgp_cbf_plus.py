@@ -113,40 +113,47 @@ def _fit(points, velocities, length_scale, nugget, max_nugget):
     return kept_points, table, used_nugget, True
 
 
-@njit('Tuple((float64[::1], float64[:, ::1], float64[::1]))'
-      '(float64[:, ::1], float64[:, ::1], float64[:, ::1], float64, float64)', cache=True)
-def _evaluate(positions, points, table, length_scale, zero_distance):
-    """h, grad h and dh/dt at M positions from a fit's table (formulas: module docstring)."""
+@njit('Tuple((float64[:, ::1], float64[:, :, ::1], float64[:, ::1]))'
+      '(float64[:, ::1], float64[:, ::1], float64[:, ::1], int64[::1], float64, float64)',
+      cache=True)
+def _evaluate(positions, points, table, starts, length_scale, zero_distance):
+    """h, grad h and dh/dt of every cluster's barrier at M positions (module docstring).
+
+    Cluster c holds the fitted rows ``starts[c]:starts[c + 1]`` of ``points`` and ``table``;
+    returns arrays of shapes (C, M), (C, M, 2), (C, M).
+    """
     queries = positions.shape[0]
-    count = points.shape[0]
-    h = np.empty(queries)
-    grad = np.empty((queries, 2))
-    dh_dt = np.empty(queries)
-    distances = np.empty(count)
-    for q in range(queries):
-        px, py = positions[q, 0], positions[q, 1]
-        nearest = np.inf
-        for i in range(count):
-            dx = px - points[i, 0]
-            dy = py - points[i, 1]
-            distances[i] = np.sqrt(dx * dx + dy * dy)
-            nearest = min(nearest, distances[i])
-        weight_sum = gx = gy = toward = motion = 0.0
-        for i in range(count):
-            relative_kernel = np.exp(-(distances[i] - nearest) / length_scale)
-            weighted = relative_kernel * table[i, 0]
-            weight_sum += weighted
-            motion += relative_kernel * table[i, 3]
-            if distances[i] >= COINCIDENT:
-                ux = (px - points[i, 0]) / distances[i]
-                uy = (py - points[i, 1]) / distances[i]
-                gx += weighted * ux
-                gy += weighted * uy
-                toward += relative_kernel * (table[i, 1] * ux + table[i, 2] * uy)
-        h[q] = nearest - length_scale * np.log(weight_sum) - zero_distance
-        grad[q, 0] = gx / weight_sum
-        grad[q, 1] = gy / weight_sum
-        dh_dt[q] = (length_scale * motion - toward) / weight_sum
+    clusters = starts.shape[0] - 1
+    h = np.empty((clusters, queries))
+    grad = np.empty((clusters, queries, 2))
+    dh_dt = np.empty((clusters, queries))
+    distances = np.empty(points.shape[0])
+    for c in range(clusters):
+        first, last = starts[c], starts[c + 1]
+        for q in range(queries):
+            px, py = positions[q, 0], positions[q, 1]
+            nearest = np.inf
+            for i in range(first, last):
+                dx = px - points[i, 0]
+                dy = py - points[i, 1]
+                distances[i] = np.sqrt(dx * dx + dy * dy)
+                nearest = min(nearest, distances[i])
+            weight_sum = gx = gy = toward = motion = 0.0
+            for i in range(first, last):
+                relative_kernel = np.exp(-(distances[i] - nearest) / length_scale)
+                weighted = relative_kernel * table[i, 0]
+                weight_sum += weighted
+                motion += relative_kernel * table[i, 3]
+                if distances[i] >= COINCIDENT:
+                    ux = (px - points[i, 0]) / distances[i]
+                    uy = (py - points[i, 1]) / distances[i]
+                    gx += weighted * ux
+                    gy += weighted * uy
+                    toward += relative_kernel * (table[i, 1] * ux + table[i, 2] * uy)
+            h[c, q] = nearest - length_scale * np.log(weight_sum) - zero_distance
+            grad[c, q, 0] = gx / weight_sum
+            grad[c, q, 1] = gy / weight_sum
+            dh_dt[c, q] = (length_scale * motion - toward) / weight_sum
     return h, grad, dh_dt
 
 
@@ -263,12 +270,14 @@ class DLGPCBFPlus(TabulatedFit):
             self._cluster_starts = np.array([0, len(kept_points)], dtype=np.int64)
             return kept_points, table, used, factorised
         labels = cluster_labels(points, self.link_distance)
+        # Sorted by cluster, each cluster is a contiguous block of rows (no copies per cluster).
+        order = np.argsort(labels, kind='stable')
+        points, velocities = points[order], velocities[order]
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(labels))])
         kept, tables, starts, used_nugget = [], [], [0], self.nugget
-        for label in range(int(labels.max()) + 1):
-            members = labels == label
+        for first, last in zip(bounds[:-1], bounds[1:]):
             cluster_points, table, used, factorised = _fit(
-                np.ascontiguousarray(points[members]),
-                np.ascontiguousarray(velocities[members]), self.length_scale, self.nugget,
+                points[first:last], velocities[first:last], self.length_scale, self.nugget,
                 MAX_NUGGET)
             if not factorised:
                 return points, np.zeros((0, TABLE_COLUMNS)), used, False
@@ -287,22 +296,15 @@ class DLGPCBFPlus(TabulatedFit):
 
     def _cluster_values(self, positions):
         """h, grad h and dh/dt of every cluster's barrier, shapes (C, M), (C, M, 2), (C, M)."""
-        starts = self._cluster_starts
-        values = [_evaluate(positions, self._points[start:end], self._table[start:end],
-                            self.length_scale, self.zero_distance)
-                  for start, end in zip(starts[:-1], starts[1:])]
-        return (np.array([v[0] for v in values]), np.array([v[1] for v in values]),
-                np.array([v[2] for v in values]))
+        return _evaluate(np.ascontiguousarray(positions), self._points, self._table,
+                         self._cluster_starts, self.length_scale, self.zero_distance)
 
     def _evaluate_rows(self, positions):
         if len(self._points) == 0:
             return no_constraint(len(positions))
-        positions = np.ascontiguousarray(positions)
-        if self.cluster_count == 1:
-            h, grad, dh_dt = _evaluate(positions, self._points, self._table,
-                                       self.length_scale, self.zero_distance)
-            return BarrierValue(h, grad, dh_dt, BarrierStatus.OK)
         h, grad, dh_dt = self._cluster_values(positions)
+        if self.cluster_count == 1:
+            return BarrierValue(h[0], grad[0], dh_dt[0], BarrierStatus.OK)
         nearest = np.argmin(h, axis=0)
         columns = np.arange(len(positions))
         return BarrierValue(h[nearest, columns], grad[nearest, columns],
