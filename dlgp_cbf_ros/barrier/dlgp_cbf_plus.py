@@ -313,21 +313,9 @@ class DLGPCBFPlus(TabulatedFit):
     def evaluate_rows(self, position):
         """Constraint rows at one position: the ``max_rows`` cluster barriers with smallest h.
 
-        Parameters
-        ----------
-        position : array_like, shape (2,)
-            Query point p (the virtual leading point) [m].
-
-        Returns
-        -------
-        BarrierValue
-            ``h`` (R,) [m], ``grad`` (R, 2) [-], ``dh_dt`` (R,) [m/s], R = min(max_rows,
-            clusters), sorted by h; R = 0 and status ``NO_CONSTRAINT`` without data.
-
-        Raises
-        ------
-        ValueError
-            If ``position`` is not a finite (2,) vector.
+        ``position`` and the ValueError as :meth:`evaluate`. Returns a BarrierValue with ``h``
+        (R,) [m], ``grad`` (R, 2) [-] and ``dh_dt`` (R,) [m/s], R = min(max_rows, clusters),
+        sorted by h; R = 0 and status ``NO_CONSTRAINT`` without data.
         """
         position = validate_position(position)[None, :]
         if len(self._points) == 0:
