@@ -378,8 +378,7 @@ def test_slow_down_with_conflicting_rows_takes_the_scale_of_least_largest_violat
     qp = CBFQP(WIDE_LIMITS, L, 1.0)
     u_nom = np.array([1.0, 0.0])
     # Row 1 wants s <= -0.2 (inside its margin, the command leads in), row 2 wants s >= 0.4.
-    rows = [(-0.2, np.array([-1.0, 0.0]), 0.0), (0.0, np.array([1.0, 0.0]), 0.4)]
-    rows[1] = (-0.4, np.array([1.0, 0.0]), 0.0)
+    rows = [(-0.2, np.array([-1.0, 0.0]), 0.0), (-0.4, np.array([1.0, 0.0]), 0.0)]
     u_safe, status = qp.certify_slow_down([0.0, 0.0, 0.0], u_nom, rows)
     # Violations: row 1 is 0.2 + s, row 2 is 0.4 - s; equal at s = 0.1 (0.3 each).
     assert status.status == RELAXED

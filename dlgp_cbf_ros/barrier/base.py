@@ -159,6 +159,11 @@ def no_constraint(count):
                         BarrierStatus.NO_CONSTRAINT)
 
 
+def no_rows():
+    """Return the no-data result of ``evaluate_rows``: zero rows, status ``NO_CONSTRAINT``."""
+    return BarrierValue(np.zeros(0), np.zeros((0, 2)), np.zeros(0), BarrierStatus.NO_CONSTRAINT)
+
+
 class RowEvaluation:
     """``evaluate`` / ``evaluate_many`` for a barrier that implements ``_evaluate_rows``.
 
@@ -206,9 +211,7 @@ class RowEvaluation:
             If ``position`` is not a finite (2,) vector.
         """
         many = self._evaluate_rows(validate_position(position)[None, :])
-        if not many.constrained:
-            return BarrierValue(np.zeros(0), np.zeros((0, 2)), np.zeros(0), many.status)
-        return many
+        return many if many.constrained else no_rows()
 
     def evaluate_many(self, positions):
         """Evaluate at M positions at once (fields and plots).

@@ -48,8 +48,8 @@ min_k h_k >= 0, the same safe set; :meth:`~DLGPCBFPlus.evaluate` then returns th
 import numpy as np
 from numba import njit
 
-from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, no_constraint, TabulatedFit,
-                                       validate_position)
+from dlgp_cbf_ros.barrier.base import (BarrierStatus, BarrierValue, no_constraint, no_rows,
+                                       TabulatedFit, validate_position)
 from dlgp_cbf_ros.barrier.linalg import cholesky_solve, unit_label_weights
 
 MAX_NUGGET = 1.0
@@ -303,8 +303,6 @@ class DLGPCBFPlus(TabulatedFit):
         if len(self._points) == 0:
             return no_constraint(len(positions))
         h, grad, dh_dt = self._cluster_values(positions)
-        if self.cluster_count == 1:
-            return BarrierValue(h[0], grad[0], dh_dt[0], BarrierStatus.OK)
         nearest = np.argmin(h, axis=0)
         columns = np.arange(len(positions))
         return BarrierValue(h[nearest, columns], grad[nearest, columns],
@@ -319,8 +317,7 @@ class DLGPCBFPlus(TabulatedFit):
         """
         position = validate_position(position)[None, :]
         if len(self._points) == 0:
-            return BarrierValue(np.zeros(0), np.zeros((0, 2)), np.zeros(0),
-                                BarrierStatus.NO_CONSTRAINT)
+            return no_rows()
         h, grad, dh_dt = self._cluster_values(position)
         order = np.argsort(h[:, 0], kind='stable')[:self.max_rows]
         return BarrierValue(h[order, 0], grad[order, 0], dh_dt[order, 0], BarrierStatus.OK)
