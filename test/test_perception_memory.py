@@ -142,19 +142,43 @@ def test_hidden_cell_outside_the_blind_zone_is_forgotten_after_the_static_timeou
     assert kept[1:11] == [1] * 10 and kept[11:] == [0] * 4
 
 
-def test_remembered_cell_is_forgotten_after_the_travel_bound():
-    # The robot turns in place: 0.9 m of arc at range_min per radian; 1 m of travel is the bound.
+@pytest.mark.parametrize('range_min', [VLP16_RANGE_MIN, 0.1])
+def test_remembered_cell_is_forgotten_after_the_travel_bound(range_min):
+    # The robot turns in place: a turn counts as the arc it sweeps at the cell (0.55 m from the
+    # sensor), at most range_min: 0.55 m per radian with the VLP-16's 0.9 m, 0.1 m per radian
+    # with a 0.1 m minimum range; 1 m of travel is the bound.
     params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
-    memory, geometry, flat, no_evidence, range_min = one_cell_memory(params)
+    memory, geometry, flat, no_evidence, _ = one_cell_memory(params, range_min)
+    lever = min(float(np.hypot(*geometry.centres(flat)[0])), range_min)
     kept = []
-    for k in range(20):
-        yaw = 0.1 * k
+    for k in range(200):
+        yaw = math.remainder(0.1 * k, 2.0 * math.pi)
         free = FreeSpace(no_evidence, beam_angles(), (0.0, 0.0, yaw), range_min, RANGE_MAX)
         update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free,
                                (0.0, 0.0, yaw), k * PERIOD)
         kept.append(len(update.cells))
-    turned = [0.1 * k * range_min for k in range(20)]
+    turned = [0.1 * k * lever for k in range(200)]
     assert kept == [1 if travel <= 1.0 + 1e-9 else 0 for travel in turned]
+    assert 0 in kept
+
+
+def test_a_robot_turning_on_the_spot_beside_a_blind_obstacle_keeps_it_longer_than_a_far_one():
+    # 10 rad of turning and 1.3 m of driving (crowds_0_004): an obstacle 0.3 m from the sensor
+    # has moved by at most 0.3 m x the heading error, so it is kept; one 5 m away is not.
+    params = MemoryParams(static_timeout=1000.0, blind_timeout=1000.0, max_travel=10.0)
+    memory = ObstacleMemory(params)
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 12.0)
+    near, far = (geometry.cell_of(np.array([point])) for point in ([0.3, 0.05], [0.05, 5.0]))
+    cells = np.array([near[0][0] * geometry.width + near[1][0],
+                      far[0][0] * geometry.width + far[1][0]])
+    no_evidence = np.full(BEAMS, np.nan)
+    for k in range(101):
+        # Back and forth by 0.1 rad and 0.013 m per scan: 10 rad and 1.3 m in 100 scans.
+        pose = (0.013 * (k % 2), 0.0, 0.05 * (-1) ** k)
+        free = FreeSpace(no_evidence, beam_angles(), pose, VLP16_RANGE_MIN, RANGE_MAX)
+        kept = memory.update(geometry, cells if k == 0 else cells[:0], cells[:0], free, pose,
+                             k * PERIOD)
+    assert list(kept.cells) == [cells[0]]
 
 
 def test_remembered_cells_stay_on_the_odom_lattice_while_the_grid_moves():

@@ -118,7 +118,8 @@ PARAMETERS = (
               'than range_min): a backstop, the travel bound is the one that matters there',
               0.1, 3600.0, unit='s'),
     ParamSpec('memory_max_travel', 10.0, 'a remembered cell is forgotten once the robot has '
-              'travelled this far since it was last seen (path + range_min x rotation)', 0.1,
+              'travelled this far since it was last seen (path + min(distance, range_min) x '
+              'rotation)', 0.1,
               1000.0, unit='m'),
     ParamSpec('memory_track_timeout', 2.0, 'a confirmed track hidden from the scan coasts '
               '(reported at its prediction) for at most this long (replaces max_misses)', 0.01,

@@ -23,7 +23,9 @@ nothing about what lies behind.
 Every remembered cell decays. Its trust is ``1 - max(age / T, travel / S)`` where ``age`` [s] and
 ``travel`` [m] are counted since it was last seen occupied; ``T`` is ``static_timeout`` for a cell
 outside the blind zone and ``blind_timeout`` inside it, ``S`` is ``max_travel`` (odometry
-drift grows with the distance driven; rotation counts as the arc it sweeps at ``range_min``).
+drift grows with the distance driven; a turn counts as the arc it sweeps at the cell, at its
+distance from the sensor but at most ``range_min``: a heading error moves a cell by its distance
+times the error).
 Inside the blind zone the travel bound is the one that matters: a robot stopped in front of a
 wall has no odometry drift and must not forget the wall however long it waits, and an obstacle
 that left is refuted by the returns through its cells (above), so ``blind_timeout`` is only a
@@ -70,7 +72,8 @@ class MemoryParams:
         The same bound for a cell in the blind zone [s]: a backstop (module docstring).
     max_travel : float
         Every remembered cell is forgotten once the robot has travelled this far since it was
-        last seen [m] (path length plus ``range_min`` times the rotation).
+        last seen [m] (path length plus the rotation times the cell's distance from the
+        sensor, at most ``range_min``).
     track_timeout : float
         A confirmed track unseen for longer is deleted [s] (``TrackerParams.coast_time``;
         replaces ``max_misses``).
@@ -300,30 +303,32 @@ class ObstacleMemory:
                 raise ValueError(f'memory {name} must be > 0, got {value}')
         self.geometry = None
         self.seen_time = None       # per cell of the grid [s], NaN where nothing is remembered
-        self.seen_travel = None     # odometer when last seen [m]
+        self.travel = None          # per cell: travel since last seen (module docstring) [m]
         self.seen_points = None     # (cells, 2): mean return when last seen [m]
-        self.travel = 0.0
         self.last_pose = None
 
-    def _follow(self, geometry, pose, range_min):
-        """Move the arrays to ``geometry`` and advance the odometer to ``pose``."""
-        if self.last_pose is not None:
-            turn = abs(math.remainder(pose[2] - self.last_pose[2], 2.0 * math.pi))
-            self.travel += math.hypot(pose[0] - self.last_pose[0],
-                                      pose[1] - self.last_pose[1]) + range_min * turn
-        self.last_pose = tuple(float(value) for value in pose)
+    def _follow(self, geometry, pose, sensor_xy, range_min):
+        """Move the arrays to ``geometry`` and add the travel to ``pose`` to every cell."""
         size = geometry.width * geometry.height
         if self.geometry is None or self.geometry.resolution != geometry.resolution:
             self.seen_time = np.full(size, np.nan)
-            self.seen_travel = np.zeros(size)
+            self.travel = np.zeros(size)
             self.seen_points = np.zeros((size, 2))
         elif self.geometry != geometry:
             self.seen_time = _shifted(self.seen_time, self.geometry, geometry, np.nan)
-            self.seen_travel = _shifted(self.seen_travel, self.geometry, geometry, 0.0)
+            self.travel = _shifted(self.travel, self.geometry, geometry, 0.0)
             self.seen_points = np.column_stack([
                 _shifted(np.ascontiguousarray(self.seen_points[:, axis]), self.geometry,
                          geometry, 0.0) for axis in (0, 1)])
         self.geometry = geometry
+        if self.last_pose is not None:
+            turn = abs(math.remainder(pose[2] - self.last_pose[2], 2.0 * math.pi))
+            path = math.hypot(pose[0] - self.last_pose[0], pose[1] - self.last_pose[1])
+            remembered = np.flatnonzero(~np.isnan(self.seen_time))
+            lever = np.minimum(np.hypot(*(geometry.centres(remembered) - sensor_xy).T),
+                               range_min)
+            self.travel[remembered] += path + lever * turn
+        self.last_pose = tuple(float(value) for value in pose)
 
     def update(self, geometry, seen_static, seen_cells, free_space, pose, stamp,
                seen_points=None):
@@ -353,9 +358,9 @@ class ObstacleMemory:
         MemoryCells
         """
         p = self.params
-        self._follow(geometry, pose, free_space.range_min)
+        self._follow(geometry, pose, free_space.sensor_xy, free_space.range_min)
         self.seen_time[seen_static] = stamp
-        self.seen_travel[seen_static] = self.travel
+        self.travel[seen_static] = 0.0
         self.seen_points[seen_static] = (geometry.centres(seen_static) if seen_points is None
                                          else seen_points)
         stored = ~np.isnan(self.seen_time)
@@ -370,7 +375,7 @@ class ObstacleMemory:
         free_space.block(centres[blind & ~cleared], half[blind & ~cleared])
         cleared[~blind] = free_space.visible_free(centres[~blind], half[~blind])
         age = stamp - self.seen_time[cells]
-        moved = self.travel - self.seen_travel[cells]
+        moved = self.travel[cells]
         timeout = np.where(blind, p.blind_timeout, p.static_timeout)
         trust = 1.0 - np.maximum(age / timeout, moved / p.max_travel)
         forgotten = ~cleared & (trust < -1e-9)     # stamps are sums of floats: T is inclusive
