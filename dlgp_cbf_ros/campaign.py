@@ -26,7 +26,6 @@ campaign's files are written atomically, so a campaign killed at any point resum
 
 import argparse
 from concurrent.futures import FIRST_COMPLETED, wait
-import ctypes
 from dataclasses import asdict, dataclass
 import json
 from pathlib import Path
@@ -44,13 +43,12 @@ from dlgp_cbf_ros.engines import ENGINES, make_executor
 from dlgp_cbf_ros.launch_all import BAG_DIR_NAME
 from dlgp_cbf_ros.launcher.parameters import merge_world_faults
 from dlgp_cbf_ros.launcher.stack import BARRIER_OF_METHOD, METHODS, PROFILES, run_name
+from dlgp_cbf_ros.launcher.warm import run_launch_all
 from dlgp_cbf_ros.worldgen import FAMILIES
 
 RUN_TIMEOUT_S = 1800.0
 # --bag: which runs keep the rosbag2 of every topic (launch_all --bag) in <run>/bag.
 BAG_POLICIES = ('none', 'failed', 'all')
-PR_SET_PDEATHSIG = 1  # prctl option (Linux): signal a process gets when its parent dies
-_PRCTL = getattr(ctypes.CDLL(None, use_errno=True), 'prctl', None)
 
 
 @dataclass(frozen=True)
@@ -103,23 +101,16 @@ class RunKilled(Exception):
     """A run's ``launch_all`` process was killed by a signal instead of ending by itself."""
 
 
-def _die_with_parent():
-    """In a new ``launch_all`` process: be killed when the process that started it dies.
-
-    Without it, a killed campaign or cluster worker would leave its runs going on, writing into
-    the directories that the resumed campaign or the retried job runs again.
-    """
-    _PRCTL(PR_SET_PDEATHSIG, signal.SIGKILL)
-
-
 def run_job(job, resume=False):
     """Run one episode with ``launch_all`` and return its metrics (or the failure).
 
     With ``resume``, a run whose ``metrics.json`` already exists in ``job.out`` is not run again
     (lockstep runs are deterministic, so the stored result is the one a rerun would give).
-    The ``launch_all`` process dies with the one calling this (Linux). ``job.bag`` ``failed``
-    or ``all`` records the run's bag (``launch_all --bag``, in ``<job.out>/bag``); with
-    ``failed`` the bag of a run that reached the goal without a collision is deleted.
+    The ``launch_all`` process is forked from a server that has the stack imported
+    (:mod:`dlgp_cbf_ros.launcher.warm`) and dies with the one calling this (Linux).
+    ``job.bag`` ``failed`` or ``all`` records the run's bag (``launch_all --bag``, in
+    ``<job.out>/bag``); with ``failed`` the bag of a run that reached the goal without a
+    collision is deleted.
 
     Raises
     ------
@@ -129,23 +120,22 @@ def run_job(job, resume=False):
     stored = Path(job.out) / 'metrics.json'
     if resume and stored.is_file():
         return {'job': asdict(job), 'metrics': json.loads(stored.read_text())}
-    command = [sys.executable, '-m', 'dlgp_cbf_ros.launch_all', '--world', job.world,
-               '--method', job.method, '--nominal', job.nominal, '--profile', job.profile,
-               *[argument for path in job.params for argument in ('--params', path)],
-               '--seed', str(job.seed),
-               '--out', job.out, '--quiet', '--no-figures',
-               *(['--bag'] if job.bag != 'none' else []),
-               *(['--faults', *job.faults] if job.faults else []),
-               *(['--driver', job.driver] if job.driver else [])]
+    arguments = ['--world', job.world, '--method', job.method, '--nominal', job.nominal,
+                 '--profile', job.profile,
+                 *[argument for path in job.params for argument in ('--params', path)],
+                 '--seed', str(job.seed),
+                 '--out', job.out, '--quiet', '--no-figures',
+                 *(['--bag'] if job.bag != 'none' else []),
+                 *(['--faults', *job.faults] if job.faults else []),
+                 *(['--driver', job.driver] if job.driver else [])]
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
-                                preexec_fn=_die_with_parent if _PRCTL else None)
+        returncode, stderr = run_launch_all(arguments, RUN_TIMEOUT_S)
     except subprocess.TimeoutExpired:
         return {'job': asdict(job), 'error': f'timed out after {RUN_TIMEOUT_S:.0f} s'}
-    if result.returncode < 0:
-        raise RunKilled(f'launch_all killed by {signal.Signals(-result.returncode).name}')
-    if result.returncode != 0:
-        return {'job': asdict(job), 'error': result.stderr.strip().splitlines()[-1:]}
+    if returncode < 0:
+        raise RunKilled(f'launch_all killed by {signal.Signals(-returncode).name}')
+    if returncode != 0:
+        return {'job': asdict(job), 'error': stderr.strip().splitlines()[-1:]}
     metrics = json.loads((Path(job.out) / 'metrics.json').read_text())
     if job.bag == 'failed' and succeeded(metrics):
         shutil.rmtree(Path(job.out) / BAG_DIR_NAME, ignore_errors=True)

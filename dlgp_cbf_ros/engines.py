@@ -7,8 +7,8 @@ engine is a thread pool and a cluster worker runs one job at a time (one thread,
 Without an address the cluster engines start a private cluster on this machine, bound to the
 loopback interface and without a dashboard; with one they join a running scheduler (Dask, e.g.
 ``tcp://10.0.0.5:8786``) or cluster (Ray, e.g. ``ray://10.0.0.5:10001`` or ``10.0.0.5:6379``).
-Every worker imports ``dlgp_cbf_ros`` to run a job and starts ``python -m
-dlgp_cbf_ros.launch_all`` with its own interpreter, so each worker machine needs this package
+Every worker imports ``dlgp_cbf_ros`` to run a job and starts each ``launch_all`` run with its
+own interpreter (:mod:`dlgp_cbf_ros.launcher.warm`), so each worker machine needs this package
 and its dependencies in the interpreter the worker runs (the same venv, with the checkout on
 ``PYTHONPATH`` or ``pip install .``), and the worlds and ``--out`` at the same paths (a shared
 file system). Dask's ``Client.upload_file`` is not enough: it ships single modules or an egg to
@@ -69,7 +69,10 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
         self._cluster = None
         if address is None:
-            with dask.config.set({'distributed.scheduler.allowed-failures': 0}):
+            # Non-daemonic worker processes may fork their runs from a warm server
+            # (dlgp_cbf_ros.launcher.warm); a daemonic one starts them the plain way.
+            with dask.config.set({'distributed.scheduler.allowed-failures': 0,
+                                  'distributed.worker.daemon': False}):
                 # The scheduler's HTTP endpoints (health, metrics; no dashboard) on a free
                 # loopback port instead of 8787, which another cluster may hold.
                 self._cluster = LocalCluster(

@@ -6,7 +6,6 @@ The statistics are in test_campaign_stats.py, the engines in test_campaign_engin
 from concurrent.futures import ThreadPoolExecutor
 import json
 from pathlib import Path
-import subprocess
 import threading
 
 from campaign_results import make_result
@@ -71,7 +70,7 @@ def test_run_campaign_uses_any_executor_and_reports_progress(monkeypatch):
 
 def test_resume_reuses_a_stored_run_instead_of_running_it(tmp_path, monkeypatch):
     (tmp_path / 'metrics.json').write_text('{"reached_goal": true}')
-    monkeypatch.setattr(campaign.subprocess, 'run', lambda *a, **k: pytest.fail('ran again'))
+    monkeypatch.setattr(campaign, 'run_launch_all', lambda *a: pytest.fail('ran again'))
     job = campaign.Job('w.yaml', 'gp_cbf', 0, str(tmp_path))
     assert campaign.run_job(job, resume=True)['metrics'] == {'reached_goal': True}
 
@@ -84,15 +83,15 @@ def _fake_launches(monkeypatch, return_codes):
     """Make ``launch_all`` exit with each of ``return_codes`` in turn (0: store metrics)."""
     commands = []
 
-    def run(command, **kwargs):
+    def run(command, timeout):
         commands.append(command)
         code = return_codes[len(commands) - 1]
         if code == 0:
             out = Path(command[command.index('--out') + 1])
             out.mkdir(parents=True, exist_ok=True)
             (out / 'metrics.json').write_text(json.dumps(STORED_METRICS))
-        return subprocess.CompletedProcess(command, code, '', '')
-    monkeypatch.setattr(campaign.subprocess, 'run', run)
+        return code, ''
+    monkeypatch.setattr(campaign, 'run_launch_all', run)
     return commands
 
 
@@ -144,7 +143,7 @@ def test_resume_never_reruns_a_stored_run(tmp_path, monkeypatch):
         run_dir = tmp_path / 'runs' / 'one_static' / method
         run_dir.mkdir(parents=True)
         (run_dir / 'metrics.json').write_text(json.dumps(STORED_METRICS))
-    monkeypatch.setattr(campaign.subprocess, 'run', lambda *a, **k: pytest.fail('ran again'))
+    monkeypatch.setattr(campaign, 'run_launch_all', lambda *a: pytest.fail('ran again'))
     assert campaign.main(['--worlds', str(world), '--methods', 'gp_cbf', 'mpc_dcbf',
                           '--out', str(tmp_path), '--resume']) == 0
     lines = (tmp_path / 'runs.jsonl').read_text().splitlines()

@@ -160,17 +160,34 @@ def test_a_job_whose_worker_dies_runs_again_and_is_reported(engine, loss, worlds
                                                                               'gp_cbf')]
 
 
-def processes_naming(directory):
-    """PIDs of the live processes whose command line names ``directory``."""
-    found = []
+def live_descendants(pid):
+    """PIDs of the live (not zombie) processes descended from process ``pid``.
+
+    A forked run's command line is its server's, so runs are found by ancestry.
+    """
+    children = {}
     for entry in Path('/proc').iterdir():
         try:
-            if entry.name.isdigit() and str(directory).encode() in (
-                    entry / 'cmdline').read_bytes():
-                found.append(int(entry.name))
+            if entry.name.isdigit():
+                state, parent = (entry / 'stat').read_text().rsplit(')', 1)[1].split()[:2]
+                if state != 'Z':
+                    children.setdefault(int(parent), []).append(int(entry.name))
         except OSError:  # ended meanwhile
             continue
+    found, queue = [], [pid]
+    while queue:
+        for child in children.get(queue.pop(), []):
+            found.append(child)
+            queue.append(child)
     return found
+
+
+def alive(pid):
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
 
 
 def stored_and_running(out):
@@ -188,17 +205,22 @@ def test_a_campaign_killed_with_sigkill_resumes_to_the_uninterrupted_results(
     try:  # kill it once one run is stored and the next one started
         while process.poll() is None and not all(stored_and_running(tmp_path)):
             time.sleep(0.05)
+        started = live_descendants(process.pid)
+        _, running = stored_and_running(tmp_path)
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
     assert process.returncode == -signal.SIGKILL, 'the campaign ended before it was killed'
     assert not (tmp_path / 'runs.jsonl').exists()
-    # The run under way (seconds from its end) died with the campaign, within moments.
-    for _ in range(40):
-        if not processes_naming(tmp_path):
+    # The run under way (seconds from its end) died with the campaign, within moments, and
+    # never completed.
+    assert started, 'no run process found under the campaign'
+    for _ in range(200):
+        if not any(map(alive, started)):
             break
         time.sleep(0.05)
-    assert processes_naming(tmp_path) == []
+    assert [pid for pid in started if alive(pid)] == []
+    assert [path for path in running if (path / 'metrics.json').exists()] == []
     stored = {path: path.stat() for path in tmp_path.glob('runs/*/*/metrics.json')}
     assert 1 <= len(stored) < len(WORLDS) * len(METHODS)
 

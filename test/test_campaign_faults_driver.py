@@ -2,7 +2,6 @@
 
 import json
 from pathlib import Path
-import subprocess
 
 from campaign_results import make_result
 import pytest
@@ -17,7 +16,7 @@ def fake_launches(monkeypatch, passthrough):
     """Make every ``launch_all`` store metrics with ``passthrough[method]``; return commands."""
     commands = []
 
-    def run(command, **kwargs):
+    def run(command, timeout):
         commands.append(command)
         method = command[command.index('--method') + 1]
         out = Path(command[command.index('--out') + 1])
@@ -25,8 +24,8 @@ def fake_launches(monkeypatch, passthrough):
         metrics = dict(make_result(method, True, False, 0.3, 12.0)['metrics'],
                        filter_passthrough_fraction=passthrough[method])
         (out / 'metrics.json').write_text(json.dumps(metrics))
-        return subprocess.CompletedProcess(command, 0, '', '')
-    monkeypatch.setattr(campaign.subprocess, 'run', run)
+        return 0, ''
+    monkeypatch.setattr(campaign, 'run_launch_all', run)
     return commands
 
 
@@ -82,7 +81,7 @@ def test_impossible_campaigns_are_usage_errors(capsys, arguments, message):
 
 
 def test_a_bad_fault_value_ends_the_campaign_before_any_run(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(campaign.subprocess, 'run', lambda *a, **k: pytest.fail('ran'))
+    monkeypatch.setattr(campaign, 'run_launch_all', lambda *a: pytest.fail('ran'))
     assert campaign.main(['--worlds', str(WORLD), '--out', str(tmp_path),
                           '--faults', 'scan_drop_probability=2']) == 2
     assert 'faults.scan_drop_probability' in capsys.readouterr().err
