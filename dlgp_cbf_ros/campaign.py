@@ -47,6 +47,8 @@ from dlgp_cbf_ros.launcher.warm import run_launch_all
 from dlgp_cbf_ros.worldgen import FAMILIES
 
 RUN_TIMEOUT_S = 1800.0
+# A failed run's whole output (standard error; forked runs also standard output), in its directory.
+FAILED_RUN_LOG = 'launch_all.log'
 # --bag: which runs keep the rosbag2 of every topic (launch_all --bag) in <run>/bag.
 BAG_POLICIES = ('none', 'failed', 'all')
 
@@ -135,7 +137,12 @@ def run_job(job, resume=False):
     if returncode < 0:
         raise RunKilled(f'launch_all killed by {signal.Signals(-returncode).name}')
     if returncode != 0:
-        return {'job': asdict(job), 'error': stderr.strip().splitlines()[-1:]}
+        log = Path(job.out) / FAILED_RUN_LOG
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(stderr)
+        tail = ' | '.join(stderr.strip().splitlines()[-3:])
+        return {'job': asdict(job),
+                'error': f'launch_all exited with code {returncode}: {tail} (all of it: {log})'}
     metrics = json.loads((Path(job.out) / 'metrics.json').read_text())
     if job.bag == 'failed' and succeeded(metrics):
         shutil.rmtree(Path(job.out) / BAG_DIR_NAME, ignore_errors=True)

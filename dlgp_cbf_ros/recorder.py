@@ -30,6 +30,10 @@ STATE_FIELDS = ('time', 'x', 'y', 'yaw', 'v', 'w', 'min_clearance', 'min_center_
 STATUS_FIELDS = {'h': 'h', 'dh_dt': 'dh_dt', 'slack': 'slack', 'deviation': 'deviation',
                  'v': 'cmd_v', 'w': 'cmd_w'}
 PROGRESS_PERIOD_S = 5.0
+# A controller status is filed in the row of its stamp, searched among this many newest rows,
+# matched within this tolerance [s] (stamps are rounded to the nanosecond, steps are 0.1 s).
+STATUS_ROW_SEARCH = 50
+STAMP_TOLERANCE_S = 1e-6
 BAG_NODE_NAME = 'bag_recorder'
 # Reliable (every publisher of the stack is), deep enough that no message waiting to be taken
 # is overwritten; transient local for latched topics, volatile for the others (a
@@ -113,11 +117,21 @@ class EpisodeRecorder(Node):
             return self.rows[-1]
         return None
 
+    def _status_row(self, stamp):
+        # Between processes the status of step k can come after the state of step k + 1: the
+        # stamp (of the step's odometry, published with its state) names the row. A status
+        # without one, or of no recent row, fills the newest row.
+        if stamp is not None:
+            for row in reversed(self.rows[-STATUS_ROW_SEARCH:]):
+                if row['time'] is not None and abs(row['time'] - stamp) < STAMP_TOLERANCE_S:
+                    return row if row['status'] is None else None
+        return self._pending_row('status')
+
     def _on_status(self, msg):
-        row = self._pending_row('status')
+        values = read_status(msg)
+        row = self._status_row(_number(values.get('stamp')))
         if row is None:
             return
-        values = read_status(msg)
         for source, target in STATUS_FIELDS.items():
             row[target] = _number(values.get(source))
         row['status'] = values.get('status')

@@ -95,6 +95,16 @@ def _fake_launches(monkeypatch, return_codes):
     return commands
 
 
+def test_a_failed_run_keeps_its_whole_output_and_names_its_exit_code(tmp_path, monkeypatch):
+    output = ''.join(f'line {k}\n' for k in range(10))
+    monkeypatch.setattr(campaign, 'run_launch_all', lambda command, timeout: (1, output))
+    result = campaign.run_job(campaign.Job('w.yaml', 'mpc_dcbf', 0, str(tmp_path / 'run')))
+    log = tmp_path / 'run' / campaign.FAILED_RUN_LOG
+    assert result['error'] == (f'launch_all exited with code 1: line 7 | line 8 | line 9 '
+                               f'(all of it: {log})')
+    assert log.read_text() == output
+
+
 def test_a_run_whose_process_was_killed_runs_once_more_and_is_marked_retried(tmp_path,
                                                                              monkeypatch):
     commands = _fake_launches(monkeypatch, [-9, 0])

@@ -190,6 +190,63 @@ def test_filter_mode_passes_a_safe_command_unchanged(harness_factory, spin):
     assert float(harness.last_status()['deviation']) == 0.0
 
 
+def test_answer_sync_filters_the_command_that_came_after_the_previous_cmd_vel(
+        harness_factory, spin):
+    harness = harness_factory(mode='filter', cmd_in_sync='answer')
+    harness.send_cmd_in(spin, 0.2)
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0])
+    harness.wait_commands(spin, 1)
+    # The next step's sensors come before the driver's answer: the step waits for it.
+    harness.publish_pair(100.1, [0.02, 0.0, 0.0])
+    spin(harness.executor, lambda: False, timeout=0.15)
+    assert len(harness.commands) == 1
+    harness.cmd_in.publish(Twist())
+    harness.wait_commands(spin, 2)
+    assert [c.twist.linear.x for c in harness.commands] == [pytest.approx(0.2, abs=1e-12), 0.0]
+    assert stamp_key(harness.commands[-1].header.stamp) == stamp_key(sec_to_stamp(100.1))
+    assert harness.last_status()['status'] == 'solved'
+
+
+def test_newest_sync_filters_the_command_held_without_waiting(harness_factory, spin):
+    harness = harness_factory(mode='filter')
+    harness.send_cmd_in(spin, 0.2)
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0])
+    harness.publish_pair(100.1, [0.02, 0.0, 0.0])
+    harness.wait_commands(spin, 2)
+    assert [c.twist.linear.x for c in harness.commands] == [pytest.approx(0.2, abs=1e-12)] * 2
+
+
+def test_answer_sync_stops_a_step_whose_command_never_comes(harness_factory, spin):
+    harness = harness_factory(mode='filter', cmd_in_sync='answer')
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0])
+    spin(harness.executor, lambda: False, timeout=0.1)
+    assert harness.commands == []
+    harness.wait_commands(spin, 1)
+    assert harness.commands[-1].twist.linear.x == 0.0
+    status = harness.last_status()
+    assert status['status'] == 'stopped'
+    assert status['reason'].startswith(f'no cmd_vel_in after the previous cmd_vel within '
+                                       f'{TIMEOUT} s')
+
+
+@pytest.mark.parametrize('latency', [0.0, 0.15])
+def test_command_latency_certifies_at_the_point_the_commands_in_flight_reach(
+        harness_factory, spin, latency):
+    harness = harness_factory(mode='filter', command_latency=latency, alpha_gain=1.0)
+    harness.send_cmd_in(spin, 0.3)
+    ahead = {'h': 0.5, 'grad': [-1.0, 0.0], 'dh_dt': -0.05}
+    harness.publish_pair(100.0, [0.0, 0.0, 0.0], ahead)
+    harness.wait_commands(spin, 1)
+    first_speed = harness.commands[0].twist.linear.x
+    assert first_speed > 0.0
+    harness.publish_pair(100.1, [0.0, 0.0, 0.0], ahead)
+    harness.wait_commands(spin, 2)
+    # In flight over [100.1, 100.25]: the first command, from 100.15 on, 0.1 s of it.
+    in_flight = 0.1 * first_speed if latency else 0.0
+    expected = ahead['h'] - in_flight + ahead['dh_dt'] * latency
+    assert float(harness.last_status()['h']) == pytest.approx(expected, abs=1e-9)
+
+
 def test_filter_mode_modifies_an_unsafe_command(harness_factory, spin):
     harness = harness_factory(mode='filter')
     harness.send_cmd_in(spin, 0.4)

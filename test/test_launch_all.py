@@ -23,9 +23,6 @@ SHORT_WORLD = REPO / 'worlds' / 'one_static.yaml'
 CROSSING_WORLD = REPO / 'worlds' / 'one_crossing.yaml'
 # Metrics that measure this machine rather than the episode.
 TIMING_KEYS = {'wall_time_s', 'mean_step_compute_ms', 'real_time_factor'}
-# Across processes the recorder sometimes files a controller status one row late (a known limit,
-# docs/robustness.md): the share of unchanged commands, counted from those rows, can differ there.
-STATUS_ROW_KEYS = {'filter_passthrough_fraction'}
 
 
 def launch(*arguments, timeout=300):
@@ -116,8 +113,8 @@ def test_separate_processes_give_the_same_episode_as_one_process(runs, tmp_path)
     separate = json.loads((tmp_path / 'metrics.json').read_text())
     together = json.loads((runs['dlgp_cbf'] / 'metrics.json').read_text())
     assert separate['lockstep_timeouts'] == 0
-    assert {k: v for k, v in separate.items() if k not in TIMING_KEYS | STATUS_ROW_KEYS} == \
-        {k: v for k, v in together.items() if k not in TIMING_KEYS | STATUS_ROW_KEYS}
+    assert {k: v for k, v in separate.items() if k not in TIMING_KEYS} == \
+        {k: v for k, v in together.items() if k not in TIMING_KEYS}
 
 
 def test_a_node_that_fails_to_start_ends_the_run_with_an_error(tmp_path):

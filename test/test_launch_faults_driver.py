@@ -84,7 +84,7 @@ def test_a_driver_puts_the_controller_in_filter_mode_behind_the_driver_node():
     overrides = parameters.run_overrides(args, world, stamped=(False, True))
     controller = overrides['controller_node']['ros__parameters']
     driver = overrides['driver_node']['ros__parameters']
-    assert controller['mode'] == 'filter'
+    assert controller['mode'] == 'filter' and controller['cmd_in_sync'] == 'answer'
     assert driver == {'use_sim_time': True, 'sync_mode': 'exact', 'driver': 'random_walk',
                       'seed': 4, 'max_linear_speed': controller['max_linear_speed'],
                       'max_angular_speed': controller['max_angular_speed'],
@@ -135,6 +135,18 @@ def test_lockstep_runs_behind_the_random_walk_driver_repeat_exactly(random_walk_
     first, second = (without_timing(read_trajectory_csv(random_walk_runs[name] / 'trajectory.csv'))
                      for name in ('first', 'second'))
     assert first == second
+
+
+def test_separate_processes_give_the_same_driven_episode_as_one_process(
+        random_walk_runs):
+    # The controller waits for the driver's answer (cmd_in_sync answer), so timing between
+    # processes does not decide which command a step filters; the recorder files each
+    # controller status in the row of its stamp.
+    first, separate = (without_timing(read_trajectory_csv(random_walk_runs[name]
+                                                          / 'trajectory.csv'))
+                       for name in ('first', 'processes'))
+    assert len(first) > 100
+    assert separate == first
 
 
 def test_the_filter_passes_most_random_walk_commands_and_changes_some(random_walk_runs):

@@ -279,6 +279,8 @@ def test_reactivated_controller_does_not_take_a_command_received_before_as_fresh
 
 @pytest.mark.parametrize('name, parameters, reason', [
     ('controller_node', {'method': 'mpc_dcbf', 'mode': 'filter'}, 'filter mode needs a CBF'),
+    ('controller_node', {'mode': 'filter', 'sync_mode': 'latest', 'cmd_in_sync': 'answer'},
+     'cmd_in_sync answer needs sync_mode exact'),
     ('barrier_node', {'barrier': 'no_such_barrier'}, "barrier='no_such_barrier'"),
 ])
 def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(

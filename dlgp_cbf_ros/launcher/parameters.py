@@ -81,6 +81,10 @@ def run_overrides(args, world, stamped=(False, False)):
         overrides['sim_node']['publish_points'] = True
     if args.driver is not None:
         overrides['controller_node']['mode'] = 'filter'
+        # Lockstep: each step waits for the driver's answer to the previous command, so that
+        # which command a step filters does not depend on timing (one process or several).
+        overrides['controller_node']['cmd_in_sync'] = ('answer' if sync_mode == 'exact'
+                                                       else 'newest')
         overrides['driver_node'] = {
             'driver': args.driver, 'seed': args.seed,
             'max_linear_speed': float(preset['max_linear_speed']),

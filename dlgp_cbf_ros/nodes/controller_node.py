@@ -28,7 +28,7 @@ The last line: a computed command that is not finite or outside the limits is re
 
 import math
 import time
-from collections import OrderedDict
+from collections import deque, OrderedDict
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -38,6 +38,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import PointCloud2
 
 from dlgp_cbf_ros.control.cbf_qp import CBFQP, FALLBACK, RELAXED, RobotLimits
+from dlgp_cbf_ros.control.latency import rows_at_effect, SentCommand
 from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_unicycle,
                                                 leading_point)
 from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS, validate_tracks
@@ -61,6 +62,7 @@ CBF_METHODS = ('dlgp_cbf', 'gp_cbf', 'dlgp_cbf_plus')
 METHODS = CBF_METHODS + ('mpc_dcbf',)
 STOPPED = 'stopped'
 FILTER_POLICIES = ('slow_down', 'minimal_deviation')
+CMD_IN_SYNCS = ('newest', 'answer')
 # Unmatched stamps kept while waiting for their partner (a few seconds of messages); also the
 # bound on the planning inputs kept and on the steps waiting for their map.
 PAIR_BUFFER = 50
@@ -120,6 +122,15 @@ PARAMETERS = (
               'stops the robot', 0.01, 10.0, unit='s'),
     ParamSpec('cmd_in_timeout', 0.5, 'filter mode: cmd_vel_in older than this stops the robot',
               0.01, 10.0, unit='s'),
+    ParamSpec('command_latency', 0.0, 'CBF methods: known delay from a published cmd_vel to its '
+              'effect on the robot; the command is certified for the pose predicted at its '
+              'effect from the commands in flight, each barrier row moved there to first order '
+              '(0: off, the paper)', 0.0, 1.0, unit='s'),
+    ParamSpec('cmd_in_sync', 'newest', 'filter mode: newest: filter the newest cmd_vel_in held; '
+              'answer (exact sync only): each step filters a cmd_vel_in received after the '
+              'previous cmd_vel, waiting up to cmd_in_timeout of wall time for it (a driver '
+              'that answers every cmd_vel, as driver_node: deterministic across processes)',
+              choices=CMD_IN_SYNCS),
     ParamSpec('mpc_horizon', 24, 'MPC-DCBF horizon N in steps (the published N = 25 is 24 '
               'steps)', 1, 100),
     ParamSpec('mpc_time_step', 0.1, 'MPC-DCBF Euler step T', 0.01, 1.0, unit='s'),
@@ -253,11 +264,17 @@ class ControllerNode(ManagedNode):
         if p.mode == 'filter' and p.nominal == 'planner':
             raise ValueError('nominal planner needs goal mode: in filter mode the nominal '
                              'command is cmd_vel_in')
+        if p.mode == 'filter' and p.cmd_in_sync == 'answer' and p.sync_mode != 'exact':
+            raise ValueError('cmd_in_sync answer needs sync_mode exact: in latest sync no '
+                             'step waits for an input')
         goal = np.asarray(p.goal, dtype=float)
         if goal.shape != (2,):
             raise ValueError(f'goal must be [x, y], got {p.goal}')
         self.goal = goal if np.all(np.isfinite(goal)) else None
         self.limits = RobotLimits(p.max_linear_speed, p.min_linear_speed, p.max_angular_speed)
+        if self.is_mpc and p.command_latency > 0.0:
+            self.get_logger().warn('command_latency is not used by MPC-DCBF (it plans from the '
+                                   'measured pose)')
         if self.is_mpc:
             self.mpc = MPCDCBF(MPCSettings(
                 horizon=p.mpc_horizon, time_step=p.mpc_time_step, gamma=p.mpc_gamma,
@@ -300,6 +317,10 @@ class ControllerNode(ManagedNode):
         if p.mode == 'filter':
             self.create_managed_subscription(twist_type(p.stamped_cmd_in), 'cmd_vel_in',
                                              self.on_cmd_in, RELIABLE_QOS)
+            if p.cmd_in_sync == 'answer':
+                # Steady clock: a step waiting for its command holds sim time still.
+                self.create_managed_timer(p.cmd_in_timeout / 2.0, self.expire_cmd_wait,
+                                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_managed_subscription(PoseStamped, 'goal_pose', self.on_goal,
                                              RELIABLE_QOS)
@@ -327,6 +348,7 @@ class ControllerNode(ManagedNode):
         # The robot starts at rest; reachable_commands narrows the QP around the last command.
         self.last_command = (0.0, 0.0)
         self.last_command_time = None
+        self.sent_commands = deque()    # SentCommand still acting or in flight (command_latency)
         self.plan_ms = math.nan         # compute time of the last plan [ms]
         # Planning inputs, 'map' -> (values, geometry) and (CBF methods; MPC-DCBF pairs its
         # tracks anyway) 'tracks' -> (M, 9) ellipses, or error text. Exact sync: per stamp key.
@@ -337,6 +359,10 @@ class ControllerNode(ManagedNode):
         self.obstacles = OrderedDict()  # stamp key -> constraint / tracks or error text
         self.received = {}              # input name -> node-clock receipt time [s]
         self.filter_input = None        # (v, w) or error text
+        # cmd_in_sync answer: whether filter_input came after the last cmd_vel, and the step
+        # (stamp, pose, obstacles, wall time) waiting for one that did.
+        self.filter_input_fresh = False
+        self.waiting_for_cmd_in = None
         self.armed = False              # a command was published: the watchdog may stop it
         # (node-clock time [s], steady time [s] at which it was first read, whether the clock
         # ran: advanced from a time > 0, 0 being sim time before the first clock message)
@@ -380,6 +406,8 @@ class ControllerNode(ManagedNode):
                              ('odom', self.waiting)):
             for _ in queue:
                 self.drops.count(topic, 'clock_reset')
+        if self.waiting_for_cmd_in is not None:
+            self.drops.count('odom', 'clock_reset')
         armed = self.armed
         self.reset_inputs()
         self.armed = armed
@@ -425,12 +453,30 @@ class ControllerNode(ManagedNode):
         self.try_pair(key)
 
     def on_cmd_in(self, msg):
-        """Remember the command to filter; a non-finite one is rejected and stops the robot."""
+        """Remember the command to filter; a non-finite one is rejected and stops the robot.
+
+        With ``cmd_in_sync: answer`` it releases the step waiting for it.
+        """
         self.received['cmd_vel_in'] = self.now()
         try:
             self.filter_input = read_twist(msg)
         except InputRejected as rejected:
             self.filter_input = self._reject('cmd_vel_in', rejected)
+        self.filter_input_fresh = True
+        if self.waiting_for_cmd_in is not None:
+            stamp, pose, obstacles, _ = self.waiting_for_cmd_in
+            self.waiting_for_cmd_in = None
+            self.compute(stamp, pose, obstacles)
+
+    def expire_cmd_wait(self):
+        """Stop the step whose cmd_vel_in has not come within ``cmd_in_timeout`` of wall time."""
+        timeout = self.params.cmd_in_timeout
+        if (self.waiting_for_cmd_in is not None
+                and time.monotonic() - self.waiting_for_cmd_in[3] > timeout):
+            stamp = self.waiting_for_cmd_in[0]
+            self.waiting_for_cmd_in = None
+            self.stop(stamp, f'no cmd_vel_in after the previous cmd_vel within {timeout} s '
+                      '(cmd_in_sync answer)')
 
     def on_goal(self, msg):
         """Take a new goal (frame odom); a malformed one is dropped and counted."""
@@ -552,6 +598,14 @@ class ControllerNode(ManagedNode):
 
     def compute(self, stamp, pose, obstacles):
         """Publish one command for the matched pose and obstacle input of ``stamp``."""
+        if (self.params.mode == 'filter' and self.params.cmd_in_sync == 'answer'
+                and not self.filter_input_fresh):
+            # The driver's answer to the previous cmd_vel is on its way (resumed on arrival).
+            if self.waiting_for_cmd_in is not None:
+                self.stop(self.waiting_for_cmd_in[0], 'a newer step came before the cmd_vel_in '
+                          'of this one (cmd_in_sync answer)')
+            self.waiting_for_cmd_in = (stamp, pose, obstacles, time.monotonic())
+            return
         start = time.perf_counter()
         reason = self.stale_reason()
         for entry in (pose, obstacles, self.filter_input):
@@ -653,9 +707,13 @@ class ControllerNode(ManagedNode):
     def compute_cbf(self, stamp, pose, constraint, start):
         """CBF-QP on the leading point for the nominal (goal) or filtered (teleop) input."""
         p = self.params
-        point = leading_point(pose, p.leading_point_distance)
+        measured_point = leading_point(pose, p.leading_point_distance)
         # The evaluation point was checked against the pose in compute().
         barrier = None if constraint is None else constraint[1]
+        if p.command_latency > 0.0:
+            pose, barrier = rows_at_effect(pose, stamp_to_sec(stamp), self.sent_commands,
+                                           p.command_latency, barrier, p.leading_point_distance)
+        point = leading_point(pose, p.leading_point_distance)
         reason_prefix = ''
         if p.mode == 'filter':
             u_nom = from_unicycle(*self.filter_input, pose[2], p.leading_point_distance)
@@ -674,7 +732,7 @@ class ControllerNode(ManagedNode):
         self.counters['relaxed'] += status.status == RELAXED
         self.counters['fallback'] += status.status == FALLBACK
         level = DiagnosticStatus.OK if status.status != FALLBACK else DiagnosticStatus.WARN
-        stall = self.stall.update(stamp_to_sec(stamp), point, float(np.hypot(*u_nom)))
+        stall = self.stall.update(stamp_to_sec(stamp), measured_point, float(np.hypot(*u_nom)))
         self.counters['stalls'] += stall.stalled and not self.stalled
         self.stalled = stall.stalled
         if stall.stalled:
@@ -747,18 +805,32 @@ class ControllerNode(ManagedNode):
                           'outside the limits: stopped')
             v, w, level = 0.0, 0.0, DiagnosticStatus.ERROR
         self.cmd_publisher.publish(make_twist(v, w, self.params.stamped_cmd, stamp))
+        self.filter_input_fresh = False
         self.last_command = (float(v), float(w))
         self.last_command_time = stamp_to_sec(stamp)
+        if self.params.command_latency > 0.0:
+            self.remember_sent(SentCommand(self.last_command_time, *self.last_command))
         self.armed = True
         self.counters['commands'] += 1
         values = dict(values, v=float(v), w=float(w), nominal=self.nominal_source(),
                       planner=self.planner_status(), stalled=self.stalled,
-                      compute_ms=(time.perf_counter() - start) * 1e3)
+                      compute_ms=(time.perf_counter() - start) * 1e3, stamp=stamp_to_sec(stamp))
         order = ('h', 'dh_dt', 'slack', 'u_nom_x', 'u_nom_y', 'u_x', 'u_y', 'v', 'w',
-                 'deviation', 'status', 'reason', 'nominal', 'planner', 'stalled', 'compute_ms')
+                 'deviation', 'status', 'reason', 'nominal', 'planner', 'stalled', 'compute_ms',
+                 'stamp')
         self.last_level, self.last_message = level, values['status']
         self.status_publisher.publish(make_status(
             'controller', level, values['status'], {key: values[key] for key in order}))
+
+    def remember_sent(self, command):
+        """Keep ``command`` and those still acting at its time, given ``command_latency``."""
+        sent = self.sent_commands
+        while sent and sent[-1].time > command.time:
+            sent.pop()      # a clock that jumped back: those commands never act after this one
+        sent.append(command)
+        # Command 0 acts until command 1 takes over, command_latency after it was sent.
+        while len(sent) > 1 and sent[1].time + self.params.command_latency <= command.time:
+            sent.popleft()
 
     def within_limits(self, v, w):
         """Whether ``(v, w)`` is finite and within the speed limits (``COMMAND_TOLERANCE``)."""

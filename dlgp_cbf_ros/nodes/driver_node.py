@@ -2,17 +2,19 @@
 
 Thin wrapper of :mod:`dlgp_cbf_ros.control.drivers`. It sends the driver's command for the
 newest odometry stamp (sim time in simulation) once when the controller's ``cmd_vel_in`` reader
-is matched, then after every ``cmd_vel`` of the controller: the controller filters it at its
-next step, so the command filtered at step k + 1 is the driver's command at the time of step k.
+is matched, then one answer to every ``cmd_vel`` of the controller (for that command's stamp
+when it is stamped): the controller filters it at its next step, so the command filtered at
+step k + 1 is the driver's command at the time of step k. In lockstep the launcher sets the
+controller's ``cmd_in_sync: answer``: each step waits for the answer to the previous command,
+so which command a step filters does not depend on timing, in one process or several.
 
-Why not a timer, or an answer to each odometry message: in lockstep either would race the
-barrier constraint of the same step to the controller, and a command that changed at that
-step would be filtered at the step or the one after, depending on the machine's load. An answer
-to the controller's command for step k has the simulator's step, the scan, perception and the
-barrier fit of step k + 1 to arrive before the constraint it is used with, and it is never
-early: step k + 1's odometry exists only after the command of step k. (Reading: the
-``cmd_vel`` subscription is made before the odometry one, so that a command and the next
-step's odometry waiting together are taken in that order.)
+Why an answer to the command, not a timer or an answer to each odometry message: a timer's
+commands are not tied to steps, and an answer to odometry could only be paired with its step by
+stamp, which plain ``Twist`` lacks; the step after a command takes the first ``cmd_vel_in``
+after it, of either type. The answer is never early (step k + 1's odometry exists only after
+the command of step k) and usually arrives before the next constraint, so a lockstep step
+rarely waits. (Reading: the ``cmd_vel`` subscription is made before the odometry one, so that a
+command and the next step's odometry waiting together are taken in that order.)
 """
 
 from builtin_interfaces.msg import Time
@@ -82,14 +84,18 @@ class DriverNode(Node):
         self.stamp = msg.header.stamp
 
     def on_command(self, msg):
-        """Answer the controller's command: the command it filters at its next step."""
-        self.send()
+        """Answer the controller's command: the command it filters at its next step.
 
-    def send(self):
-        """Publish the driver's command for the newest odometry stamp, stamped with it."""
-        v, w = self.driver.command(stamp_to_sec(self.stamp))
-        self.command_publisher.publish(make_twist(v, w, self.params.stamped_cmd_in,
-                                                  self.stamp))
+        A stamped command carries the stamp of the step it answered, which the answer is
+        computed for; an unstamped one is answered for the newest odometry stamp.
+        """
+        self.send(msg.header.stamp if self.params.stamped_cmd else self.stamp)
+
+    def send(self, stamp=None):
+        """Publish the driver's command for ``stamp`` (default: the newest odometry's)."""
+        stamp = self.stamp if stamp is None else stamp
+        v, w = self.driver.command(stamp_to_sec(stamp))
+        self.command_publisher.publish(make_twist(v, w, self.params.stamped_cmd_in, stamp))
 
 
 def main(args=None):
