@@ -252,16 +252,16 @@ def test_bag_arguments_are_checked_and_reach_the_simulator():
                                           ('all', {'reached', 'collided'}),
                                           ('none', set())])
 def test_campaign_keeps_the_bags_its_policy_asks_for(tmp_path, monkeypatch, policy, kept):
-    def fake_launch_all(command, **kwargs):
-        out = Path(command[command.index('--out') + 1])
+    def fake_launch_all(arguments, timeout):
+        out = Path(arguments[arguments.index('--out') + 1])
         out.mkdir(parents=True)
         reached = out.name == 'reached'
         (out / 'metrics.json').write_text(json.dumps({'reached_goal': reached,
                                                       'collided': not reached}))
-        if '--bag' in command:
+        if '--bag' in arguments:
             (out / launch_all.BAG_DIR_NAME).mkdir()
-        return SimpleNamespace(returncode=0, stderr='')
-    monkeypatch.setattr(campaign.subprocess, 'run', fake_launch_all)
+        return 0, ''
+    monkeypatch.setattr(campaign, 'run_launch_all', fake_launch_all)
     for name in ('reached', 'collided'):
         campaign.run_job(campaign.Job('w.yaml', 'dlgp_cbf', 0, str(tmp_path / name), bag=policy))
     assert {name for name in ('reached', 'collided')

@@ -86,8 +86,8 @@ def test_campaign_jobs_carry_the_nominal_into_directories_and_command_lines(tmp_
     assert [Path(job.out).relative_to(tmp_path) for job in submitted] == [
         Path('runs/one_static/dlgp_cbf_planner'), Path('runs/one_static/mpc_dcbf_planner')]
     ran = []
-    monkeypatch.setattr(campaign.subprocess, 'run', lambda command, **kwargs: ran.append(
-        command) or subprocess.CompletedProcess(command, 1, '', 'stopped here'))
+    monkeypatch.setattr(campaign, 'run_launch_all', lambda arguments, timeout: ran.append(
+        arguments) or (1, 'stopped here'))
     campaign.run_job(submitted[0])
     assert ran[0][ran[0].index('--nominal') + 1] == 'planner'
     assert campaign.Job('w.yaml', 'gp_cbf', 0, '').nominal == 'goal'
