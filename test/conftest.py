@@ -7,6 +7,7 @@ An explicit non-LOCALHOST setting is refused: every rclpy fixture fails at once 
 """
 
 import os
+import signal
 
 import pytest
 
@@ -17,6 +18,12 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 if 'DLGP_TEST_DOMAIN_ID' not in os.environ:
     os.environ['DLGP_TEST_DOMAIN_ID'] = str(reserve_domain_id())
 os.environ['ROS_DOMAIN_ID'] = os.environ['DLGP_TEST_DOMAIN_ID']
+
+# A shell starts a background job (`make test &`, some CI runners) with SIGINT ignored, and a
+# child inherits an ignored signal: every launch_all a test interrupts would then ignore the
+# interrupt and run on. The tests interrupt their children as a user's Ctrl-C does.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 LOCALHOST_REFUSAL = (
     'refusing to run rclpy tests: ROS_AUTOMATIC_DISCOVERY_RANGE is {value!r}, not LOCALHOST. '
