@@ -334,7 +334,8 @@ def passthrough_statistics(results, methods):
     """
     return {method: mean_interval([r['metrics'].get('filter_passthrough_fraction')
                                    for r in results
-                                   if r['job']['method'] == method and 'metrics' in r])
+                                   if r['job']['method'] == method and 'metrics' in r],
+                                  bounds=(0.0, 1.0))
             for method in methods}
 
 

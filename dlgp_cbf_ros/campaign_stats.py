@@ -22,8 +22,12 @@ CONFIDENCE = 0.95
 GENERATED_WORLD = re.compile(r'^(.+)_\d+_\d{3,}$')
 
 
-def mean_interval(values, confidence=CONFIDENCE):
-    """Mean and two-sided Student-t confidence interval; (None, None, None) when empty."""
+def mean_interval(values, confidence=CONFIDENCE, bounds=(-math.inf, math.inf)):
+    """Mean and two-sided Student-t confidence interval; (None, None, None) when empty.
+
+    ``bounds`` is the range the quantity can take (a fraction: (0, 1)); the interval is cut
+    to it, so that a share that is mostly zero does not get a negative lower end.
+    """
     values = np.asarray([v for v in values if v is not None], dtype=float)
     if len(values) == 0:
         return None, None, None
@@ -32,7 +36,7 @@ def mean_interval(values, confidence=CONFIDENCE):
         return mean, None, None
     half = float(stats.t.ppf(0.5 + confidence / 2, len(values) - 1)
                  * values.std(ddof=1) / math.sqrt(len(values)))
-    return mean, mean - half, mean + half
+    return mean, max(mean - half, bounds[0]), min(mean + half, bounds[1])
 
 
 def rate_interval(count, trials, confidence=CONFIDENCE):
@@ -89,10 +93,11 @@ def summarise(results, methods):
             row[f'{name}_rate_ci95'] = rate_interval(count, len(runs))
         row.update({
             'unsafe_belief_fraction': mean_interval(
-                [m.get('unsafe_belief_fraction') for m in ok]),
+                [m.get('unsafe_belief_fraction') for m in ok], bounds=(0.0, 1.0)),
             'max_speed_toward_obstacle_in_unsafe_set': max(speeds) if speeds else None,
             'min_clearance_m': mean_interval([m['min_clearance_m'] for m in ok]),
-            'arrival_time_s': mean_interval([m['arrival_time_s'] for m in reached]),
+            'arrival_time_s': mean_interval([m['arrival_time_s'] for m in reached],
+                                            bounds=(0.0, math.inf)),
         })
         summary[method] = row
     return summary
@@ -219,7 +224,9 @@ def format_summary(summary):
 
 
 def format_comparisons(comparisons):
-    """Markdown table of :func:`compare_pairs`'s result."""
+    """Markdown table of :func:`compare_pairs`'s result (a sentence when there is no pair)."""
+    if not comparisons:
+        return '(One method: no paired comparison.)'
     lines = ['| first vs second | pairs | both succeeded | only first | only second | neither | '
              'McNemar exact p |',
              '|---|---|---|---|---|---|---|']

@@ -17,6 +17,17 @@ def test_mean_interval_matches_student_t():
     assert campaign_stats.mean_interval([None]) == (None, None, None)
 
 
+def test_mean_interval_of_a_bounded_quantity_stays_within_its_bounds():
+    mostly_zero = [0.0] * 9 + [0.05]
+    mean, low, high = campaign_stats.mean_interval(mostly_zero, bounds=(0.0, 1.0))
+    assert campaign_stats.mean_interval(mostly_zero)[1] < 0.0
+    assert mean == pytest.approx(0.005) and low == 0.0 and 0.005 < high < 1.0
+
+
+def test_a_campaign_of_one_method_says_there_is_no_paired_comparison():
+    assert campaign_stats.format_comparisons([]) == '(One method: no paired comparison.)'
+
+
 def test_rate_interval_is_the_wilson_score_interval():
     # Wilson 95 % bounds, z = 1.959964: (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n).
     assert campaign_stats.rate_interval(5, 10) == pytest.approx([0.236593, 0.763407], abs=1e-6)
