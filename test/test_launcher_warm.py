@@ -21,6 +21,14 @@ def test_a_run_returns_the_exit_code_and_the_error_message_of_launch_all(tmp_pat
     code, stderr = run_launch_all(['--world', str(tmp_path / 'missing.yaml')], 60.0)
     assert code == 2
     assert 'launch_all: error' in stderr and 'missing.yaml' in stderr
+    assert 'while shutting down' not in stderr
+
+
+def test_an_exit_code_that_changed_after_main_returned_is_said():
+    code, stderr = run_launch_all([], 60.0, entry='teardown_failure:exit_during_shutdown')
+    assert code == 1
+    assert stderr.endswith('launch_all: main returned 0, then its process exited with 1 while '
+                           'shutting down\n')
 
 
 def test_a_run_works_in_the_callers_directory_and_stores_its_metrics(tmp_path, monkeypatch):

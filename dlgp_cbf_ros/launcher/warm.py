@@ -15,6 +15,7 @@ daemonic unless ``distributed.worker.daemon`` is false): there the run is starte
 """
 
 import ctypes
+import importlib
 import multiprocessing
 import os
 from pathlib import Path
@@ -29,6 +30,9 @@ PRELOADED_MODULES = ['dlgp_cbf_ros.launch_all', 'dlgp_cbf_ros.nodes.sim_node',
                      'dlgp_cbf_ros.nodes.perception_node', 'dlgp_cbf_ros.nodes.barrier_node',
                      'dlgp_cbf_ros.nodes.controller_node', 'dlgp_cbf_ros.nodes.driver_node',
                      'dlgp_cbf_ros.control.mpc_dcbf']
+LAUNCH_ALL = 'dlgp_cbf_ros.launch_all:main'
+# Value of a forked run's returned code until its entry function has returned.
+NOT_RETURNED = -(2 ** 62)
 PR_SET_PDEATHSIG = 1  # prctl option (Linux): signal a process gets when its parent dies
 _PRCTL = getattr(ctypes.CDLL(None, use_errno=True), 'prctl', None)
 _CONTEXT = multiprocessing.get_context('forkserver')
@@ -61,7 +65,7 @@ def die_with_caller(caller_alive):
     threading.Thread(target=wait_then_die, name='die_with_caller', daemon=True).start()
 
 
-def run_launch_all(arguments, timeout):
+def run_launch_all(arguments, timeout, entry=LAUNCH_ALL):
     """Run ``launch_all`` with ``arguments`` in a new process and wait for it.
 
     Parameters
@@ -70,6 +74,9 @@ def run_launch_all(arguments, timeout):
         Command-line arguments of ``launch_all`` (without the program name).
     timeout : float
         Wall time after which the run is killed [s].
+    entry : str
+        ``module:function`` the forked process runs with ``arguments`` (``launch_all``'s
+        ``main``; tests give another one). A daemonic caller can run only ``launch_all``.
 
     Returns
     -------
@@ -77,15 +84,21 @@ def run_launch_all(arguments, timeout):
         The exit code of ``launch_all``, or ``-N`` if signal N ended the process (as
         :attr:`subprocess.CompletedProcess.returncode`).
     stderr : str
-        What the run wrote on its standard error (and, forked, its standard output).
+        What the run wrote on its standard error (and, forked, its standard output). When a
+        forked process exits with another code than its ``main`` returned (so after ``main``,
+        in the interpreter's or multiprocessing's shutdown), a last line says so.
 
     Raises
     ------
     subprocess.TimeoutExpired
         If the run was still going after ``timeout`` (it is killed).
+    ValueError
+        If a daemonic caller asks for another ``entry``.
     """
     arguments = [str(argument) for argument in arguments]
     if multiprocessing.current_process().daemon:
+        if entry != LAUNCH_ALL:
+            raise ValueError(f'a daemonic caller can run only {LAUNCH_ALL}, not {entry}')
         result = subprocess.run([sys.executable, '-m', 'dlgp_cbf_ros.launch_all', *arguments],
                                 capture_output=True, text=True, timeout=timeout,
                                 preexec_fn=die_with_parent)
@@ -93,10 +106,11 @@ def run_launch_all(arguments, timeout):
     handle, log_path = tempfile.mkstemp(prefix='launch_all_', suffix='.log')
     os.close(handle)
     caller_alive, held_by_caller = _CONTEXT.Pipe(duplex=False)
+    returned = _CONTEXT.Value('q', NOT_RETURNED, lock=False)
     try:
         process = _CONTEXT.Process(target=_forked_run, name='launch_all',
-                                   args=(arguments, log_path, dict(os.environ), os.getcwd(),
-                                         caller_alive))
+                                   args=(entry, arguments, log_path, dict(os.environ),
+                                         os.getcwd(), caller_alive, returned))
         process.start()
         caller_alive.close()
         process.join(timeout)
@@ -104,14 +118,24 @@ def run_launch_all(arguments, timeout):
             process.kill()
             process.join()
             raise subprocess.TimeoutExpired(['launch_all', *arguments], timeout)
-        return process.exitcode, Path(log_path).read_text(errors='replace')
+        output = Path(log_path).read_text(errors='replace')
+        if returned.value != NOT_RETURNED and returned.value != process.exitcode:
+            output += (f'launch_all: main returned {returned.value}, then its process exited '
+                       f'with {process.exitcode} while shutting down\n')
+        return process.exitcode, output
     finally:
         held_by_caller.close()
         os.unlink(log_path)
 
 
-def _forked_run(arguments, log_path, environment, working_directory, caller_alive):
-    """Body of a forked run: the caller's environment and directory, output into ``log_path``."""
+def _forked_run(entry, arguments, log_path, environment, working_directory, caller_alive,
+                returned):
+    """Body of a forked run: the caller's environment and directory, output into ``log_path``.
+
+    ``returned`` receives the exit code ``entry`` returned, so that the caller can tell a
+    failure of the shutdown after it (the exception of a shutdown that is not an ``Exception``
+    leaves multiprocessing's forked child with exit code 1 and no message).
+    """
     die_with_caller(caller_alive)
     os.environ.clear()
     os.environ.update(environment)
@@ -120,5 +144,7 @@ def _forked_run(arguments, log_path, environment, working_directory, caller_aliv
     for stream in (1, 2):
         os.dup2(log, stream)
     os.close(log)
-    from dlgp_cbf_ros.launch_all import main
-    sys.exit(main(arguments))
+    module, function = entry.split(':')
+    code = getattr(importlib.import_module(module), function)(arguments)
+    returned.value = 0 if code is None else int(code)
+    sys.exit(code)
