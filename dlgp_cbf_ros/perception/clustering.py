@@ -3,8 +3,16 @@
 from dataclasses import dataclass
 
 import numpy as np
-import sklearn
-from sklearn.cluster import DBSCAN
+# scikit-learn's DBSCAN in its two parts, without the estimator around them: the same KD-tree
+# radius query DBSCAN(algorithm='kd_tree') makes (leaf size 30, Euclidean) and its labelling
+# loop. The estimator's input validation and joblib dispatch of the query cost more than the
+# clustering itself on a scan's few hundred cells; the labels are the estimator's, bit for bit
+# (test_perception_clustering.py compares them with sklearn.cluster.DBSCAN).
+from sklearn.cluster._dbscan_inner import dbscan_inner
+from sklearn.neighbors import KDTree
+
+# DBSCAN's default (sklearn.cluster.DBSCAN(leaf_size=30)).
+KD_TREE_LEAF_SIZE = 30
 
 
 @dataclass(frozen=True)
@@ -27,6 +35,32 @@ class Clusters:
     members: list
     skipped: list
     noise: np.ndarray
+
+
+def dbscan_labels(points, eps, min_samples):
+    """DBSCAN labels of ``points``: those of ``sklearn.cluster.DBSCAN(eps, min_samples=...,
+    algorithm='kd_tree').fit_predict(points)``.
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (N, 2)
+        Finite points [m], N >= 1 (not checked: :func:`cluster_cells` passes cell centres).
+    eps : float
+        Neighbourhood radius [m] (a point is its own neighbour; distance <= eps counts).
+    min_samples : int
+        Neighbours (the point included) that make a core point.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,), intp
+        Cluster of each point, numbered in the order of their first core point; -1 noise.
+    """
+    neighbourhoods = KDTree(points, leaf_size=KD_TREE_LEAF_SIZE,
+                            metric='euclidean').query_radius(points, eps)
+    core = np.fromiter(map(len, neighbourhoods), dtype=np.intp, count=len(points)) >= min_samples
+    labels = np.full(len(points), -1, dtype=np.intp)
+    dbscan_inner(core.astype(np.uint8), neighbourhoods, labels)
+    return labels
 
 
 def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
@@ -63,11 +97,7 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
                          f'min_samples={min_samples}')
     if len(centres) == 0:
         return Clusters([], [], np.zeros(0, dtype=np.int64))
-    # The centres are finite cell centres and the parameters are checked above:
-    # scikit-learn's own checks would cost about a third of the clustering time per scan.
-    with sklearn.config_context(assume_finite=True, skip_parameter_validation=True):
-        labels = DBSCAN(eps=eps, min_samples=min_samples,
-                        algorithm='kd_tree').fit_predict(centres)
+    labels = dbscan_labels(centres, eps, min_samples)
     order = np.argsort(labels, kind='stable')
     boundaries = np.flatnonzero(np.diff(labels[order])) + 1
     members, skipped, noise = [], [], np.zeros(0, dtype=np.int64)
