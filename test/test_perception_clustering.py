@@ -14,16 +14,16 @@ def sklearn_labels(points, eps, min_samples):
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2 ** 32 - 1), count=st.integers(1, 400),
        eps=st.sampled_from([0.1, 0.3, 0.5, 1.0]), min_samples=st.integers(1, 8))
-def test_labels_are_those_of_scikit_learns_dbscan_on_random_points(seed, count, eps,
-                                                                  min_samples):
+def test_labels_are_those_of_scikit_learns_dbscan_on_random_points(
+        seed, count, eps, min_samples):
     points = np.random.default_rng(seed).uniform(-3.0, 3.0, (count, 2))
     np.testing.assert_array_equal(dbscan_labels(points, eps, min_samples),
                                   sklearn_labels(points, eps, min_samples))
 
 
 @settings(max_examples=200, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), origin=st.tuples(st.integers(-500, 500),
-                                                           st.integers(-500, 500)),
+@given(seed=st.integers(0, 2 ** 32 - 1),
+       origin=st.tuples(st.integers(-500, 500), st.integers(-500, 500)),
        fill=st.floats(0.05, 0.6), min_samples=st.integers(1, 8))
 def test_labels_are_those_of_scikit_learns_dbscan_on_cell_centres_at_the_radius(
         seed, origin, fill, min_samples):

@@ -38,8 +38,10 @@ class Clusters:
 
 
 def dbscan_labels(points, eps, min_samples):
-    """DBSCAN labels of ``points``: those of ``sklearn.cluster.DBSCAN(eps, min_samples=...,
-    algorithm='kd_tree').fit_predict(points)``.
+    """Return the DBSCAN labels of ``points``, bit for bit those of scikit-learn's estimator.
+
+    ``sklearn.cluster.DBSCAN(eps=eps, min_samples=min_samples,
+    algorithm='kd_tree').fit_predict(points)`` gives the same labels.
 
     Parameters
     ----------
