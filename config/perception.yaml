@@ -46,3 +46,5 @@ perception_node:
     memory_max_travel: 10.0
     memory_track_timeout: 2.0
     memory_track_max_std: 0.5
+    # Background segmentation (docs/perception.md): 0 turns it off.
+    memory_background_age: 1.0

@@ -47,6 +47,18 @@ def test_obstacles_farther_apart_than_eps_are_separate_clusters_and_nearer_ones_
     assert [list(m) for m in together.members] == [list(range(12))]
 
 
+def test_cells_of_different_groups_are_never_one_cluster():
+    arc = np.column_stack([np.linspace(0.0, 0.5, 6), np.zeros(6)])
+    interior = (-10.0, -10.0, 10.0, 10.0)
+    centres = np.vstack([arc, arc + [0.9, 0.0], [[5.0, 5.0]]])
+    groups = np.r_[np.ones(6, dtype=bool), np.zeros(7, dtype=bool)]
+    clusters = cluster_cells(centres, 0.5, 4, 3.0, 500, interior, groups)
+    assert sorted(sorted(m) for m in clusters.members) == [list(range(6)), list(range(6, 12))]
+    assert list(clusters.noise) == [12]
+    one_group = cluster_cells(centres, 0.5, 4, 3.0, 500, interior, np.zeros(13, dtype=bool))
+    assert [list(m) for m in one_group.members] == [list(range(12))]
+
+
 def test_large_clusters_and_clusters_at_the_grid_edge_are_skipped_and_strays_are_noise():
     wall = np.column_stack([np.arange(0.0, 4.0, 0.1), np.zeros(40)])
     post = np.array([[0.0, 5.0], [0.1, 5.0], [0.0, 5.1], [0.1, 5.1]])

@@ -7,6 +7,7 @@ import pytest
 
 from dlgp_cbf_ros.perception.kalman import EllipseKalmanFilter, KalmanParams
 from dlgp_cbf_ros.perception.measurement import Measurement, ShapeParams
+from dlgp_cbf_ros.perception.memory import MemoryParams
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
@@ -80,12 +81,16 @@ def test_partly_hidden_moving_circle_keeps_its_velocity(seed):
 
 def test_tracks_do_not_jump_onto_the_merged_cluster_of_a_passing_obstacle():
     # A circle at 0.5 m/s passes 0.25 m beside a static one: for about 2 s DBSCAN merges them
-    # into one cluster. Neither track may take that cluster's centre (it did, within d_max, and
-    # the static obstacle got a velocity of about 1 m/s); the merged cluster gets its own track.
+    # into one cluster (without background segmentation, which keeps them apart). Neither
+    # track may take that cluster's centre (it did, within d_max, and the static obstacle got a
+    # velocity of about 1 m/s); the merged cluster gets its own track.
     still = Circle((3.0, 0.0), 0.35)
     passer = Circle((1.0, 0.9), 0.3, (0.5, 0.0))
-    scenes = list(drive([still, passer], duration=7.0, path=standing))
+    unsegmented = PerceptionParams(memory=MemoryParams(background_age=0.0))
+    scenes = list(drive([still, passer], duration=7.0, params=unsegmented, path=standing))
     assert sum(result.status.clusters == 1 for _, result in scenes) > 10
+    segmented = list(drive([still, passer], duration=7.0, path=standing))
+    assert not any(result.status.clusters == 1 for t, result in segmented if t >= 1.0)
     _, settled = scenes[10]
     own = {track_near(settled, still.centre(1.0)).id: still,
            track_near(settled, passer.centre(1.0)).id: passer}

@@ -126,6 +126,10 @@ PARAMETERS = (
               60.0, unit='s'),
     ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
               'predicted centre exceeds this', 0.01, 10.0, unit='m'),
+    ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
+              'held as static this long (and the occupied cells touching it) is never clustered '
+              'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
+              60.0, unit='s'),
 )
 
 
@@ -180,7 +184,7 @@ def pipeline_params(values):
     if values.memory:
         memory = MemoryParams(values.memory_timeout, values.memory_blind_timeout,
                               values.memory_max_travel, values.memory_track_timeout,
-                              values.memory_track_max_std)
+                              values.memory_track_max_std, values.memory_background_age)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

@@ -45,8 +45,9 @@ def dbscan_labels(points, eps, min_samples):
 
     Parameters
     ----------
-    points : numpy.ndarray, shape (N, 2)
-        Finite points [m], N >= 1 (not checked: :func:`cluster_cells` passes cell centres).
+    points : numpy.ndarray, shape (N, D)
+        Finite points [m], N >= 1 (not checked: :func:`cluster_cells` passes cell centres, with
+        a third coordinate when it separates groups).
     eps : float
         Neighbourhood radius [m] (a point is its own neighbour; distance <= eps counts).
     min_samples : int
@@ -65,7 +66,7 @@ def dbscan_labels(points, eps, min_samples):
     return labels
 
 
-def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
+def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior, groups=None):
     """Segment cell centres with DBSCAN and set aside clusters too large to track.
 
     Parameters
@@ -84,6 +85,10 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
     interior : tuple of float
         ``(x_min, y_min, x_max, y_max)`` [m]: clusters with a centre outside are skipped (the
         grid bounds shrunk by ``eps``).
+    groups : numpy.ndarray, shape (N,), optional
+        A group label per centre (e.g. background or foreground,
+        :mod:`~dlgp_cbf_ros.perception.segmentation`): each group is clustered on its own, so
+        no cluster holds centres of two groups. None: one group.
 
     Returns
     -------
@@ -99,7 +104,13 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior):
                          f'min_samples={min_samples}')
     if len(centres) == 0:
         return Clusters([], [], np.zeros(0, dtype=np.int64))
-    labels = dbscan_labels(centres, eps, min_samples)
+    points = centres
+    if groups is not None:
+        # Each group on its own plane, the planes 2 eps apart: no neighbourhood spans two
+        # groups, and within a group the distances (hence the labels) are those of the plane.
+        _, plane = np.unique(np.asarray(groups), return_inverse=True)
+        points = np.column_stack([centres, 2.0 * eps * plane])
+    labels = dbscan_labels(points, eps, min_samples)
     order = np.argsort(labels, kind='stable')
     boundaries = np.flatnonzero(np.diff(labels[order])) + 1
     members, skipped, noise = [], [], np.zeros(0, dtype=np.int64)

@@ -44,6 +44,12 @@ without memory (a coasting track's wide gate would otherwise take the merged clu
 :func:`ellipse_cells` rasterises a coasting mover's outline, so its cells move with the
 prediction; a coasting static track needs none (its cells are remembered).
 
+Each remembered cell also keeps when it was stored (first seen static since it was last not
+remembered): :meth:`ObstacleMemory.established` tells the segmentation
+(:mod:`~dlgp_cbf_ros.perception.segmentation`) which cells of a scan have been static for
+``background_age``. A cell a moving track covers restarts that clock unless it is already
+established.
+
 Values (those of the ``obstacle_memory`` grid): 100 seen in this scan; ``50 + floor(49 trust)``
 (50..99) remembered; 0 free or unknown. Every value > 0 is an obstacle for the barrier while it
 is in the memory, hence >= 50 (occupied by the usual threshold).
@@ -80,6 +86,11 @@ class MemoryParams:
     track_max_std : float
         A coasting track whose predicted centre has a larger standard deviation (major axis)
         is deleted [m] (``TrackerParams.coast_max_std``).
+    background_age : float
+        Background segmentation (:mod:`~dlgp_cbf_ros.perception.segmentation`): a cell seen
+        occupied in this scan that the memory has held as static for at least this long
+        without a refutation is background, and no cluster joins background and foreground
+        cells [s]. 0 turns it off (one clustering of all cells, as published).
     """
 
     static_timeout: float = 10.0
@@ -87,6 +98,7 @@ class MemoryParams:
     max_travel: float = 10.0
     track_timeout: float = 2.0
     track_max_std: float = 0.5
+    background_age: float = 1.0
 
 
 def trust_value(trust):
@@ -301,8 +313,12 @@ class ObstacleMemory:
             value = getattr(self.params, name)
             if not value > 0.0:
                 raise ValueError(f'memory {name} must be > 0, got {value}')
+        if not (math.isfinite(self.params.background_age) and self.params.background_age >= 0.0):
+            raise ValueError('memory background_age must be finite and >= 0, got '
+                             f'{self.params.background_age}')
         self.geometry = None
         self.seen_time = None       # per cell of the grid [s], NaN where nothing is remembered
+        self.stored_since = None    # per cell: when it was last stored, not remembered before [s]
         self.travel = None          # per cell: travel since last seen (module docstring) [m]
         self.seen_points = None     # (cells, 2): mean return when last seen [m]
         self.last_pose = None
@@ -312,10 +328,12 @@ class ObstacleMemory:
         size = geometry.width * geometry.height
         if self.geometry is None or self.geometry.resolution != geometry.resolution:
             self.seen_time = np.full(size, np.nan)
+            self.stored_since = np.full(size, np.nan)
             self.travel = np.zeros(size)
             self.seen_points = np.zeros((size, 2))
         elif self.geometry != geometry:
             self.seen_time = _shifted(self.seen_time, self.geometry, geometry, np.nan)
+            self.stored_since = _shifted(self.stored_since, self.geometry, geometry, np.nan)
             self.travel = _shifted(self.travel, self.geometry, geometry, 0.0)
             self.seen_points = np.column_stack([
                 _shifted(np.ascontiguousarray(self.seen_points[:, axis]), self.geometry,
@@ -359,6 +377,17 @@ class ObstacleMemory:
         """
         p = self.params
         self._follow(geometry, pose, free_space.sensor_xy, free_space.range_min)
+        new = seen_static[np.isnan(self.seen_time[seen_static])]
+        self.stored_since[new] = stamp
+        # A cell a mover covers now and that is not background yet does not become background
+        # from what was stored there before its track was confirmed moving: its clock restarts.
+        # A background cell stays background: it has been static for background_age, and a
+        # mover touching it (one cluster with it, reported moving) must not turn a wall into
+        # foreground, where it would stay merged with the mover.
+        covered = np.setdiff1d(seen_cells, seen_static, assume_unique=True)
+        with np.errstate(invalid='ignore'):
+            young = ~(stamp - self.stored_since[covered] >= p.background_age - 1e-9)
+        self.stored_since[covered[young]] = stamp
         self.seen_time[seen_static] = stamp
         self.travel[seen_static] = 0.0
         self.seen_points[seen_static] = (geometry.centres(seen_static) if seen_points is None
@@ -384,6 +413,40 @@ class ObstacleMemory:
         return MemoryCells(cells[kept], self.seen_points[cells[kept]], trust_value(trust[kept]),
                            int(np.sum(blind & kept)),
                            int(np.sum(cleared)), int(np.sum(forgotten)))
+
+    def established(self, geometry, cells, stamp):
+        """Whether each cell has been remembered as static for ``background_age`` or longer.
+
+        Reads the memory as the previous scan left it (call before :meth:`update`).
+
+        Parameters
+        ----------
+        geometry : GridGeometry
+            This scan's grid (its resolution must be the memory's; otherwise nothing is).
+        cells : numpy.ndarray, shape (N,), int64
+            Flat indices in ``geometry``.
+        stamp : float
+            This scan's stamp [s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,), bool
+            False for every cell when ``background_age`` is 0.
+        """
+        old = self.geometry
+        age = self.params.background_age
+        result = np.zeros(len(cells), dtype=bool)
+        if age <= 0.0 or old is None or old.resolution != geometry.resolution:
+            return result
+        rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), geometry.width)
+        rows = rows + int(round((geometry.origin_y - old.origin_y) / geometry.resolution))
+        cols = cols + int(round((geometry.origin_x - old.origin_x) / geometry.resolution))
+        inside = (rows >= 0) & (rows < old.height) & (cols >= 0) & (cols < old.width)
+        flat = rows[inside] * old.width + cols[inside]
+        since = self.stored_since[flat]
+        # NaN compares False: a cell not remembered now is not background.
+        result[inside] = ~np.isnan(self.seen_time[flat]) & (stamp - since >= age - 1e-9)
+        return result
 
 
 def ellipse_cells(geometry, centre, a, b, theta):

@@ -1,6 +1,7 @@
 """The local perception pipeline of the paper (section III-A), one scan at a time.
 
-scan + pose -> endpoints in ``odom`` -> obstacle grid M_o -> DBSCAN clusters -> one measurement
+scan + pose -> endpoints in ``odom`` -> obstacle grid M_o -> (memory with ``background_age``)
+background/foreground cells -> DBSCAN clusters -> one measurement
 per cluster (minimum bounding ellipse, or a circle for round obstacles) -> Kuhn-Munkres
 association + Kalman filters -> velocity grid M_v (sparse: one velocity per occupied cell) ->
 (memory on) the odom-fixed obstacle memory: remembered static cells, coasting tracks and their
@@ -19,6 +20,7 @@ from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryPara
                                             ObstacleMemory, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
+from dlgp_cbf_ros.perception.segmentation import background_cells
 from dlgp_cbf_ros.perception.tracking import centre_std, Tracker, TrackerParams
 
 CELL_POINTS = ('mean_return', 'centre')
@@ -261,8 +263,12 @@ class PerceptionPipeline:
         interior = (geometry.origin_x + p.cluster_eps, geometry.origin_y + p.cluster_eps,
                     geometry.origin_x + geometry.width * p.resolution - p.cluster_eps,
                     geometry.origin_y + geometry.height * p.resolution - p.cluster_eps)
+        groups = None
+        if self.memory is not None and p.memory.background_age > 0.0:
+            groups = background_cells(geometry, occupancy.cells,
+                                      self.memory.established(geometry, occupancy.cells, stamp))
         clusters = cluster_cells(occupancy.centres, p.cluster_eps, p.cluster_min_samples,
-                                 p.max_cluster_extent, p.max_cluster_cells, interior)
+                                 p.max_cluster_extent, p.max_cluster_cells, interior, groups)
         cell_cluster = np.full(len(occupancy.cells), -1, dtype=np.int64)
         for index, members in enumerate(clusters.members):
             cell_cluster[members] = index
