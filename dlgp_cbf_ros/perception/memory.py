@@ -385,9 +385,7 @@ class ObstacleMemory:
         # mover touching it (one cluster with it, reported moving) must not turn a wall into
         # foreground, where it would stay merged with the mover.
         covered = np.setdiff1d(seen_cells, seen_static, assume_unique=True)
-        with np.errstate(invalid='ignore'):
-            young = ~(stamp - self.stored_since[covered] >= p.background_age - 1e-9)
-        self.stored_since[covered[young]] = stamp
+        self.stored_since[covered[~self._aged(self.stored_since[covered], stamp)]] = stamp
         self.seen_time[seen_static] = stamp
         self.travel[seen_static] = 0.0
         self.seen_points[seen_static] = (geometry.centres(seen_static) if seen_points is None
@@ -434,19 +432,22 @@ class ObstacleMemory:
             False for every cell when ``background_age`` is 0.
         """
         old = self.geometry
-        age = self.params.background_age
-        result = np.zeros(len(cells), dtype=bool)
-        if age <= 0.0 or old is None or old.resolution != geometry.resolution:
-            return result
-        rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), geometry.width)
-        rows = rows + int(round((geometry.origin_y - old.origin_y) / geometry.resolution))
-        cols = cols + int(round((geometry.origin_x - old.origin_x) / geometry.resolution))
-        inside = (rows >= 0) & (rows < old.height) & (cols >= 0) & (cols < old.width)
-        flat = rows[inside] * old.width + cols[inside]
-        since = self.stored_since[flat]
-        # NaN compares False: a cell not remembered now is not background.
-        result[inside] = ~np.isnan(self.seen_time[flat]) & (stamp - since >= age - 1e-9)
-        return result
+        if (self.params.background_age <= 0.0 or old is None
+                or old.resolution != geometry.resolution):
+            return np.zeros(len(cells), dtype=bool)
+        # Cells outside the previous grid read NaN: not remembered, so not background.
+        seen_time = _shifted(self.seen_time, old, geometry, np.nan)[cells]
+        since = _shifted(self.stored_since, old, geometry, np.nan)[cells]
+        return ~np.isnan(seen_time) & self._aged(since, stamp)
+
+    def _aged(self, since, stamp):
+        """Whether cells stored at ``since`` [s] (NaN: never) are ``background_age`` old.
+
+        Measured at ``stamp`` [s]; stamps are sums of floats: the age is inclusive, as the
+        decay bounds are.
+        """
+        with np.errstate(invalid='ignore'):
+            return stamp - since >= self.params.background_age - 1e-9
 
 
 def ellipse_cells(geometry, centre, a, b, theta):
