@@ -325,3 +325,35 @@ def test_blind_cell_is_kept_while_one_beam_through_it_has_no_return_beyond():
     free = FreeSpace(ranges, angles, (0.0, 0.0, 0.0), range_min, RANGE_MAX)
     kept = memory.update(geometry, flat[:0], flat[:0], free, (0.0, 0.0, 0.0), PERIOD)
     assert list(kept.cells) == list(flat) and kept.cleared == 0
+
+
+@pytest.mark.parametrize('field_of_view', [2.0 * math.pi, 1.5 * math.pi])
+def test_reach_is_the_smallest_free_range_of_the_beams_through_each_disc(field_of_view):
+    # Brute force over the beams: those whose bearing lies within the disc's angular half-width
+    # of its centre's bearing (across the wrap of a full turn). Random discs, some overlapping,
+    # some wide (coasting tracks), none nearer than range_min.
+    rng = np.random.default_rng(3)
+    count = 720
+    angles = -0.5 * field_of_view + field_of_view * np.arange(count) / count
+    ranges = rng.uniform(0.5, 8.0, count)
+    sensor = (0.3, -0.2, 0.7)
+    free = FreeSpace(ranges, angles, sensor, 0.2, 10.0)
+    centres = np.array(sensor[:2]) + rng.uniform(-6.0, 6.0, (300, 2))
+    half = rng.choice([0.07, 0.3, 1.0], 300)
+    reach, rho = free.reach(centres, half)
+    offsets = centres - np.array(sensor[:2])
+    bearing = np.remainder(np.arctan2(offsets[:, 1], offsets[:, 0]) - sensor[2] + math.pi,
+                           2.0 * math.pi) - math.pi
+    width = np.arcsin(np.minimum(half / rho, 1.0))
+    checked = 0
+    for k in range(len(centres)):
+        gap = np.abs(np.remainder(angles - bearing[k] + math.pi, 2.0 * math.pi) - math.pi)
+        through = gap <= width[k]
+        inside_view = (field_of_view == 2.0 * math.pi
+                       or abs(bearing[k]) + width[k] < 0.5 * field_of_view - 0.01)
+        if rho[k] - half[k] < 0.2 or not inside_view:
+            continue
+        checked += 1
+        expected = ranges[through].min() if through.any() else ranges[np.argmin(gap)]
+        assert reach[k] == expected
+    assert checked > 100

@@ -1,6 +1,7 @@
 r"""Benchmark of the obstacle memory and the slow-mover test (script, not a test).
 
-Run: ``PYTHONPATH=. .venv/bin/python -m dlgp_cbf_ros.bench.memory [--odom-noise 0.01]``
+Run: ``PYTHONPATH=. .venv/bin/python -m dlgp_cbf_ros.bench.memory [--odom-noise 0.01]
+[--repeats 5]``
 
 Three measurements in the simulator, all with the VLP-16's own 0.9 m minimum range (the sensor
 sections below omit ``range_min``), the robot driven by scripted commands (no controller):
@@ -15,8 +16,10 @@ sections below omit ``range_min``), the robot driven by scripted commands (no co
    the cells seen in the scans of the approach too (the floor of a fresh scan). With
    ``--odom-noise`` the pipeline gets the simulator's noisy odometry (white noise of that standard
    deviation on x, y [m] and yaw [rad]) instead of the true pose.
-2. **Cost** (the drive of measurement 3, 250 scans of nine obstacles): every scan goes through
-   two pipelines, memory on and memory off (same velocity test), in alternating order; the
+2. **Cost** (the drive of measurement 3, 250 scans of nine obstacles, recorded once): every scan
+   goes through two pipelines, memory on and memory off (same velocity test), in alternating
+   order, and the whole drive is replayed ``--repeats`` times (default 5) with fresh pipelines;
+   each scan's cost is its minimum over the repeats (other load on the machine only adds). The
    per-scan cost of each and the median of the per-scan differences are reported.
 3. **Slow movers** (world ``MOVERS``): circles moving at 0.10-0.20 m/s (along, across and against
    the robot's direction) and static ones, passed by the robot at 0.5 m/s. A sighting starts
@@ -128,26 +131,34 @@ def blind_zone(seed, odom_noise):
     return records, np.concatenate(approach), outcome
 
 
-def cost(seed):
-    """Measurement 2 (module docstring): per-scan costs [s] with and without memory."""
+def cost(seed, repeats):
+    """Measurement 2 (module docstring): per-scan costs [s] with and without memory.
+
+    The drive is recorded once; its scans then go through ``repeats`` fresh pairs of pipelines,
+    each scan through both, the order alternating per scan. Each scan's cost is its minimum over
+    the repeats (the timeit convention: what other load on the machine adds only ever raises a
+    time).
+    """
     world = world_from_dict(MOVERS)
     simulator = Simulator(world, seed=seed)
-    with_memory = PerceptionPipeline()
-    without = PerceptionPipeline(PerceptionParams(memory=None))
-    costs = {'on': [], 'off': []}
+    scans = []
     try:
         while simulator.time < MOVERS_DURATION and simulator.episode.running:
             ranges, angles, pose, scan = scan_inputs(simulator, 0.0)
-            order = (('on', with_memory), ('off', without))
-            for name, pipeline in (order if simulator.steps % 2 == 0 else order[::-1]):
-                start = time.perf_counter()
-                pipeline.process(ranges, angles, pose, scan.stamp, scan.range_min,
-                                 scan.range_max)
-                costs[name].append(time.perf_counter() - start)
+            scans.append((ranges, angles, pose, scan.stamp, scan.range_min, scan.range_max))
             simulator.step(*heading_command(simulator.pose, world.goal, MOVERS_SPEED))
     finally:
         simulator.close()
-    return {name: np.array(values) for name, values in costs.items()}
+    costs = {'on': np.full(len(scans), np.inf), 'off': np.full(len(scans), np.inf)}
+    for repeat in range(repeats):
+        order = (('on', PerceptionPipeline()),
+                 ('off', PerceptionPipeline(PerceptionParams(memory=None))))
+        for index, scan in enumerate(scans):
+            for name, pipeline in (order if (index + repeat) % 2 == 0 else order[::-1]):
+                start = time.perf_counter()
+                pipeline.process(*scan)
+                costs[name][index] = min(costs[name][index], time.perf_counter() - start)
+    return costs
 
 
 class MoverRecord(ObstacleRecord):
@@ -234,11 +245,12 @@ def print_blind_zone(records, approach, outcome, odom_noise):
                            np.concatenate([r['distance'] for r in last]), 'm'))
 
 
-def print_cost(costs):
+def print_cost(costs, repeats):
     """Print measurement 2."""
     on, off = costs['on'] * 1e3, costs['off'] * 1e3
     print(f'2. cost per scan, {MOVERS["name"]} drive, {len(on)} scans of '
-          f'{len(MOVERS["obstacles"])} obstacles, both pipelines on each scan, alternating order')
+          f'{len(MOVERS["obstacles"])} obstacles, both pipelines on each scan, alternating '
+          f'order, minimum over {repeats} repeats')
     print('   ' + describe('memory on ', on, 'ms', 3))
     print('   ' + describe('memory off', off, 'ms', 3))
     print('   ' + describe('difference on - off (per scan)', on - off, 'ms', 3))
@@ -272,9 +284,13 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--odom-noise', type=float, default=0.0,
                         help='white odometry noise for measurement 1 [m and rad]')
+    parser.add_argument('--repeats', type=int, default=5,
+                        help='passes over the recorded drive in measurement 2 (>= 1)')
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f'--repeats must be >= 1, got {args.repeats}')
     print_blind_zone(*blind_zone(args.seed, args.odom_noise), args.odom_noise)
-    print_cost(cost(args.seed))
+    print_cost(cost(args.seed, args.repeats), args.repeats)
     print_movers(*slow_movers(args.seed, 1.0), 'window test on (default)')
     print_movers(*slow_movers(args.seed, 0.0), 'filter test alone (velocity_window 0)')
     return 0

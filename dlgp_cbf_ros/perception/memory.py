@@ -103,8 +103,8 @@ class MemoryParams:
 
 def trust_value(trust):
     """Grid value 50..99 of remembered content with trust in [0, 1] (module docstring)."""
-    return (REMEMBERED_MIN + np.floor(REMEMBERED_SPAN * np.clip(trust, 0.0, 1.0))).astype(
-        np.uint8)
+    bounded = np.minimum(np.maximum(trust, 0.0), 1.0)
+    return (REMEMBERED_MIN + np.floor(REMEMBERED_SPAN * bounded)).astype(np.uint8)
 
 
 class FreeSpace:
@@ -145,7 +145,6 @@ class FreeSpace:
         self.returned = free.copy()
         free[np.isposinf(ranges)] = range_max
         self.free = free
-        self._tables = {}
 
     def _windows(self, points, half_sizes):
         """Beam index windows ``[lo, hi]`` (unwrapped), ranges and validity of discs."""
@@ -154,7 +153,7 @@ class FreeSpace:
         bearing = np.mod(np.arctan2(offsets[:, 1], offsets[:, 0]) - self.start, 2.0 * math.pi)
         centre = bearing / self.increment
         with np.errstate(divide='ignore', invalid='ignore'):
-            spread = np.arcsin(np.clip(half_sizes / rho, 0.0, 1.0)) / self.increment
+            spread = np.arcsin(np.minimum(half_sizes / rho, 1.0)) / self.increment
         lo = np.ceil(centre - spread).astype(np.int64)
         hi = np.floor(centre + spread).astype(np.int64)
         narrow = lo > hi
@@ -184,30 +183,20 @@ class FreeSpace:
         if self.wraps:
             covered = covered[:self.count] | covered[self.count:]
         self.free[covered] = 0.0
-        self._tables.pop('free', None)
 
-    def _minimum(self, name, lo, hi):
-        """Smallest of ``self.<name>`` (``free`` or ``returned``) over beams ``lo..hi``.
-
-        A sparse table per array: O(1) per query.
-        """
-        table = self._tables.get(name)
-        if table is None:
-            per_beam = getattr(self, name)
-            values = np.r_[per_beam, per_beam] if self.wraps else per_beam
-            table = [values]
-            width = 1
-            while 2 * width <= len(values):
-                previous = table[-1]
-                table.append(np.minimum(previous[:-width], previous[width:]))
-                width *= 2
-            self._tables[name] = table
-        level = np.floor(np.log2(hi - lo + 1)).astype(np.int64)
+    def _minimum(self, per_beam, lo, hi):
+        """Smallest of ``per_beam`` (K,) over each window of beams ``lo..hi`` (unwrapped)."""
+        values = np.concatenate([per_beam, per_beam, [np.inf]] if self.wraps
+                                else [per_beam, [np.inf]])
+        # One reduceat over the windows sorted by start: the even segments are the windows, the
+        # odd ones the stretches between them, so the work is O(N log N + K) however the
+        # windows overlap (the appended inf makes hi + 1 a valid index).
+        order = np.argsort(lo, kind='stable')
+        bounds = np.empty(2 * len(lo), dtype=np.int64)
+        bounds[0::2] = lo[order]
+        bounds[1::2] = hi[order] + 1
         result = np.empty(len(lo))
-        for index in np.unique(level):
-            chosen = level == index
-            row = table[index]
-            result[chosen] = np.minimum(row[lo[chosen]], row[hi[chosen] - (1 << index) + 1])
+        result[order] = np.minimum.reduceat(values, bounds)[0::2]
         return result
 
     def reach(self, points, half_sizes):
@@ -235,7 +224,7 @@ class FreeSpace:
         lo, hi, rho, valid = self._windows(points, half_sizes)
         eligible = valid & (rho - half_sizes >= self.range_min)
         if np.any(eligible):
-            reach[eligible] = self._minimum('free', lo[eligible], hi[eligible])
+            reach[eligible] = self._minimum(self.free, lo[eligible], hi[eligible])
         return reach, rho
 
     def visible_free(self, points, half_sizes):
@@ -258,7 +247,7 @@ class FreeSpace:
             return refuted
         lo, hi, rho, valid = self._windows(points, half_sizes)
         if np.any(valid):
-            beyond = self._minimum('returned', lo[valid], hi[valid])
+            beyond = self._minimum(self.returned, lo[valid], hi[valid])
             refuted[valid] = beyond > rho[valid] + half_sizes[valid]
         return refuted
 
@@ -290,21 +279,41 @@ class MemoryCells:
     forgotten: int
 
 
-def _shifted(values, old, new, fill):
-    """Re-index a flat per-cell array from geometry ``old`` to ``new`` (same resolution)."""
-    grid = values.reshape(old.height, old.width)
-    out = np.full((new.height, new.width), fill, dtype=values.dtype)
+def _reindexed(cells, old, new):
+    """Flat indices in grid ``new`` of cells given in grid ``old``, and which lie in ``new``.
+
+    Both grids lie on one odom lattice with the same resolution.
+    """
     dc = int(round((new.origin_x - old.origin_x) / new.resolution))
     dr = int(round((new.origin_y - old.origin_y) / new.resolution))
-    rows = slice(max(0, -dr), min(new.height, old.height - dr))
-    cols = slice(max(0, -dc), min(new.width, old.width - dc))
-    if rows.start < rows.stop and cols.start < cols.stop:
-        out[rows, cols] = grid[rows.start + dr:rows.stop + dr, cols.start + dc:cols.stop + dc]
-    return out.ravel()
+    rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), old.width)
+    rows, cols = rows - dr, cols - dc
+    inside = (rows >= 0) & (rows < new.height) & (cols >= 0) & (cols < new.width)
+    return rows * new.width + cols, inside
+
+
+def _find(sorted_cells, cells):
+    """Positions of ``cells`` in the sorted array ``sorted_cells``, and which are there."""
+    positions = np.searchsorted(sorted_cells, cells)
+    found = positions < len(sorted_cells)
+    found[found] = sorted_cells[positions[found]] == cells[found]
+    return positions, found
+
+
+# One record per remembered cell: its flat index in the grid of the last update, when it was last
+# seen occupied [s], when it was stored while not remembered before [s], the travel since it was
+# last seen (module docstring) [m] and the mean of its returns then [m].
+RECORD = np.dtype([('cell', np.int64), ('seen_time', float), ('stored_since', float),
+                   ('travel', float), ('point', float, (2,))])
 
 
 class ObstacleMemory:
-    """Remembered static cells on the odom lattice (module docstring)."""
+    """Remembered static cells on the odom lattice (module docstring).
+
+    The state is one :data:`RECORD` per remembered cell (a few hundred in a scene, against the
+    grid's 14,400 cells), sorted by cell: a scan's cost grows with what is remembered, not with
+    the grid.
+    """
 
     def __init__(self, params=None):
         self.params = params or MemoryParams()
@@ -317,35 +326,26 @@ class ObstacleMemory:
             raise ValueError('memory background_age must be finite and >= 0, got '
                              f'{self.params.background_age}')
         self.geometry = None
-        self.seen_time = None       # per cell of the grid [s], NaN where nothing is remembered
-        self.stored_since = None    # per cell: when it was last stored, not remembered before [s]
-        self.travel = None          # per cell: travel since last seen (module docstring) [m]
-        self.seen_points = None     # (cells, 2): mean return when last seen [m]
+        self.records = np.zeros(0, dtype=RECORD)
         self.last_pose = None
 
     def _follow(self, geometry, pose, sensor_xy, range_min):
-        """Move the arrays to ``geometry`` and add the travel to ``pose`` to every cell."""
-        size = geometry.width * geometry.height
+        """Re-index the records in ``geometry`` (forget cells outside it) and add the travel."""
         if self.geometry is None or self.geometry.resolution != geometry.resolution:
-            self.seen_time = np.full(size, np.nan)
-            self.stored_since = np.full(size, np.nan)
-            self.travel = np.zeros(size)
-            self.seen_points = np.zeros((size, 2))
+            self.records = np.zeros(0, dtype=RECORD)
         elif self.geometry != geometry:
-            self.seen_time = _shifted(self.seen_time, self.geometry, geometry, np.nan)
-            self.stored_since = _shifted(self.stored_since, self.geometry, geometry, np.nan)
-            self.travel = _shifted(self.travel, self.geometry, geometry, 0.0)
-            self.seen_points = np.column_stack([
-                _shifted(np.ascontiguousarray(self.seen_points[:, axis]), self.geometry,
-                         geometry, 0.0) for axis in (0, 1)])
+            cells, inside = _reindexed(self.records['cell'], self.geometry, geometry)
+            self.records = self.records[inside]
+            self.records['cell'] = cells[inside]
+            if geometry.width != self.geometry.width:
+                self.records = self.records[np.argsort(self.records['cell'], kind='stable')]
         self.geometry = geometry
         if self.last_pose is not None:
             turn = abs(math.remainder(pose[2] - self.last_pose[2], 2.0 * math.pi))
             path = math.hypot(pose[0] - self.last_pose[0], pose[1] - self.last_pose[1])
-            remembered = np.flatnonzero(~np.isnan(self.seen_time))
-            lever = np.minimum(np.hypot(*(geometry.centres(remembered) - sensor_xy).T),
-                               range_min)
-            self.travel[remembered] += path + lever * turn
+            lever = np.minimum(
+                np.hypot(*(geometry.centres(self.records['cell']) - sensor_xy).T), range_min)
+            self.records['travel'] += path + lever * turn
         self.last_pose = tuple(float(value) for value in pose)
 
     def update(self, geometry, seen_static, seen_cells, free_space, pose, stamp,
@@ -357,10 +357,11 @@ class ObstacleMemory:
         geometry : GridGeometry
             This scan's grid.
         seen_static : numpy.ndarray, shape (M,), int64
-            Flat indices of cells seen occupied in this scan with no significant velocity.
+            Flat indices of cells seen occupied in this scan with no significant velocity,
+            sorted and unique (as :attr:`Occupancy.cells`).
         seen_cells : numpy.ndarray, shape (P,), int64
             Flat indices of every cell seen occupied in this scan (they are not reported as
-            remembered).
+            remembered), sorted and unique.
         free_space : FreeSpace
             This scan's ray evidence; beams through remembered blind cells are blocked in it.
         pose : array_like, shape (3,)
@@ -376,23 +377,33 @@ class ObstacleMemory:
         MemoryCells
         """
         p = self.params
+        points = geometry.centres(seen_static) if seen_points is None else seen_points
         self._follow(geometry, pose, free_space.sensor_xy, free_space.range_min)
-        new = seen_static[np.isnan(self.seen_time[seen_static])]
-        self.stored_since[new] = stamp
+        records = self.records
         # A cell a mover covers now and that is not background yet does not become background
         # from what was stored there before its track was confirmed moving: its clock restarts.
         # A background cell stays background: it has been static for background_age, and a
         # mover touching it (one cluster with it, reported moving) must not turn a wall into
         # foreground, where it would stay merged with the mover.
-        covered = np.setdiff1d(seen_cells, seen_static, assume_unique=True)
-        self.stored_since[covered[~self._aged(self.stored_since[covered], stamp)]] = stamp
-        self.seen_time[seen_static] = stamp
-        self.travel[seen_static] = 0.0
-        self.seen_points[seen_static] = (geometry.centres(seen_static) if seen_points is None
-                                         else seen_points)
-        stored = ~np.isnan(self.seen_time)
-        stored[seen_cells] = False
-        cells = np.flatnonzero(stored)
+        _, static = _find(seen_static, seen_cells)
+        positions, found = _find(records['cell'], seen_cells[~static])
+        covered = positions[found]
+        since = records['stored_since']
+        since[covered[~self._aged(since[covered], stamp)]] = stamp
+        # This scan's static cells: the remembered ones are refreshed, the others stored.
+        positions, found = _find(records['cell'], seen_static)
+        refreshed = records[positions[found]]
+        refreshed['seen_time'], refreshed['travel'] = stamp, 0.0
+        refreshed['point'] = points[found]
+        records[positions[found]] = refreshed
+        stored = np.zeros(len(positions) - int(np.count_nonzero(found)), dtype=RECORD)
+        stored['cell'], stored['point'] = seen_static[~found], points[~found]
+        stored['seen_time'] = stored['stored_since'] = stamp
+        records = np.insert(records, positions[~found], stored)
+        # The remembered cells not seen in this scan: blind, cleared or decaying.
+        _, seen = _find(seen_cells, records['cell'])
+        unseen = records[~seen]
+        cells = unseen['cell']
         centres = geometry.centres(cells)
         half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
         rho = np.hypot(*(centres - free_space.sensor_xy).T)
@@ -401,16 +412,17 @@ class ObstacleMemory:
         cleared[blind] = free_space.returned_beyond(centres[blind], half[blind])
         free_space.block(centres[blind & ~cleared], half[blind & ~cleared])
         cleared[~blind] = free_space.visible_free(centres[~blind], half[~blind])
-        age = stamp - self.seen_time[cells]
-        moved = self.travel[cells]
+        age = stamp - unseen['seen_time']
         timeout = np.where(blind, p.blind_timeout, p.static_timeout)
-        trust = 1.0 - np.maximum(age / timeout, moved / p.max_travel)
+        trust = 1.0 - np.maximum(age / timeout, unseen['travel'] / p.max_travel)
         forgotten = ~cleared & (trust < -1e-9)     # stamps are sums of floats: T is inclusive
-        self.seen_time[cells[cleared | forgotten]] = np.nan
         kept = ~(cleared | forgotten)
-        return MemoryCells(cells[kept], self.seen_points[cells[kept]], trust_value(trust[kept]),
-                           int(np.sum(blind & kept)),
-                           int(np.sum(cleared)), int(np.sum(forgotten)))
+        keep = seen.copy()
+        keep[~seen] = kept
+        self.records = records[keep]
+        return MemoryCells(cells[kept], unseen['point'][kept], trust_value(trust[kept]),
+                           int(np.count_nonzero(blind & kept)), int(np.count_nonzero(cleared)),
+                           int(np.count_nonzero(forgotten)))
 
     def established(self, geometry, cells, stamp):
         """Whether each cell has been remembered as static for ``background_age`` or longer.
@@ -435,19 +447,20 @@ class ObstacleMemory:
         if (self.params.background_age <= 0.0 or old is None
                 or old.resolution != geometry.resolution):
             return np.zeros(len(cells), dtype=bool)
-        # Cells outside the previous grid read NaN: not remembered, so not background.
-        seen_time = _shifted(self.seen_time, old, geometry, np.nan)[cells]
-        since = _shifted(self.stored_since, old, geometry, np.nan)[cells]
-        return ~np.isnan(seen_time) & self._aged(since, stamp)
+        # Cells outside the previous grid are not remembered, so not background.
+        previous, inside = _reindexed(cells, geometry, old)
+        positions, found = _find(self.records['cell'], previous)
+        found &= inside
+        established = np.zeros(len(cells), dtype=bool)
+        established[found] = self._aged(self.records['stored_since'][positions[found]], stamp)
+        return established
 
     def _aged(self, since, stamp):
-        """Whether cells stored at ``since`` [s] (NaN: never) are ``background_age`` old.
+        """Whether cells stored at ``since`` [s] are ``background_age`` old at ``stamp`` [s].
 
-        Measured at ``stamp`` [s]; stamps are sums of floats: the age is inclusive, as the
-        decay bounds are.
+        Stamps are sums of floats: the age is inclusive, as the decay bounds are.
         """
-        with np.errstate(invalid='ignore'):
-            return stamp - since >= self.params.background_age - 1e-9
+        return stamp - since >= self.params.background_age - 1e-9
 
 
 def ellipse_cells(geometry, centre, a, b, theta):

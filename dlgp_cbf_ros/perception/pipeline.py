@@ -337,7 +337,9 @@ class PerceptionPipeline:
             gone = free | (seen_merged & (misses > tracker.params.max_misses))
             tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])
             coasting = [track for track, drop in zip(coasting, gone) if not drop]
-        occupied = np.union1d(occupancy.cells, remembered.cells)
+        # What is seen or remembered: a coasting mover's outline takes only the other cells.
+        occupied = (np.union1d(occupancy.cells, remembered.cells)
+                    if any(track.moving for track in coasting) else None)
         ring_cells, ring_velocities, ring_ids, ring_values = [], [], [], []
         estimates = []
         for track in coasting:

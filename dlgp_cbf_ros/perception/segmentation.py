@@ -52,8 +52,13 @@ def background_cells(geometry, cells, established):
     cells = np.asarray(cells, dtype=np.int64)
     if not np.any(established):
         return np.zeros(len(cells), dtype=bool)
-    grid = np.zeros(geometry.height * geometry.width, dtype=bool)
-    grid[cells] = True
-    labels, _ = ndimage.label(grid.reshape(geometry.height, geometry.width), EIGHT_CONNECTED)
-    component = labels.ravel()[cells]
-    return np.isin(component, component[established])
+    # Only the rows that hold occupied cells are labelled (a corridor fills a few of them).
+    first_row, last_row = int(cells.min()) // geometry.width, int(cells.max()) // geometry.width
+    local = cells - first_row * geometry.width
+    grid = np.zeros((last_row - first_row + 1) * geometry.width, dtype=bool)
+    grid[local] = True
+    labels, count = ndimage.label(grid.reshape(-1, geometry.width), EIGHT_CONNECTED)
+    component = labels.ravel()[local]
+    background = np.zeros(count + 1, dtype=bool)
+    background[component[established]] = True
+    return background[component]
