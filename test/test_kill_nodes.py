@@ -4,6 +4,11 @@
 Each test runs the stack for a few seconds of realtime simulation, one process per node
 (:mod:`dlgp_cbf_ros.bench.kill_nodes` starts it as ``launch_all --processes`` does), in this
 session's ROS domain. Only behaviour is asserted; the delays are the benchmark's to measure.
+
+The benchmark runs in a process of its own, as its users run it: its observer is then the only
+DDS participant there. In the pytest process, beside a participant an earlier test left, the
+observer's teardown hung once in a Fast DDS lock cycle between two participants of one process
+(eProsima/Fast-DDS#6502, docs/robustness.md); a hang there now ends in a timeout, not a stuck run.
 """
 
 import json
@@ -18,12 +23,13 @@ import time
 
 import pytest
 
-from dlgp_cbf_ros.bench.kill_nodes import run_kill
+from dlgp_cbf_ros.bench.kill_nodes import KillResult
 
 REPO = Path(__file__).resolve().parent.parent
 DOMAIN_ID = int(os.environ['ROS_DOMAIN_ID'])
 KILL_AT = 2.0  # [s] sim time
 PHASE_TIMEOUT = 120.0  # [s] wall time allowed per phase on a loaded machine (not asserted)
+RUN_TIMEOUT = 3 * PHASE_TIMEOUT + 60.0  # [s] the whole benchmark process, start-up included
 DRIVING = 0.05  # [m/s]
 
 
@@ -33,10 +39,23 @@ def localhost_only():
     require_localhost_discovery()
 
 
+def run_kill(victim, log_dir):
+    """Run ``bench.kill_nodes`` on one victim in its own process; its :class:`KillResult`."""
+    rows = log_dir / 'result.json'
+    completed = subprocess.run(
+        [sys.executable, '-m', 'dlgp_cbf_ros.bench.kill_nodes', '--nodes', victim,
+         '--kill-at', str(KILL_AT), '--domain-id', str(DOMAIN_ID), '--timeout',
+         str(PHASE_TIMEOUT), '--log-dir', str(log_dir), '--json', str(rows)],
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        timeout=RUN_TIMEOUT)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    (row,) = json.loads(rows.read_text())
+    return KillResult(**row)
+
+
 @pytest.mark.parametrize('victim', ['perception_node', 'barrier_node'])
 def test_a_killed_stage_stops_the_robot_for_stale_barrier_data(tmp_path, victim):
-    result = run_kill(victim, kill_at=KILL_AT, domain_id=DOMAIN_ID, timeout=PHASE_TIMEOUT,
-                      log_dir=tmp_path)
+    result = run_kill(victim, tmp_path)
     if result.reason.startswith('clock stopped'):
         # The simulator itself paused after the kill (its publish waited on the dead process's
         # shared-memory port, see the benchmark): the clock watchdog stopped the robot first.
@@ -46,15 +65,13 @@ def test_a_killed_stage_stops_the_robot_for_stale_barrier_data(tmp_path, victim)
 
 
 def test_a_killed_simulator_stops_the_robot_although_its_clock_stopped(tmp_path):
-    result = run_kill('sim_node', kill_at=KILL_AT, domain_id=DOMAIN_ID, timeout=PHASE_TIMEOUT,
-                      log_dir=tmp_path)
+    result = run_kill('sim_node', tmp_path)
     assert result.reason.startswith('clock stopped: sim time stood still for 0.5 s')
     assert result.stop_sim == 0.0  # no sim time passed: only the wall-clock watchdog saw it
 
 
 def test_a_killed_controller_is_stopped_by_the_simulators_command_timeout(tmp_path):
-    result = run_kill('controller_node', kill_at=KILL_AT, domain_id=DOMAIN_ID,
-                      timeout=PHASE_TIMEOUT, log_dir=tmp_path)
+    result = run_kill('controller_node', tmp_path)
     # Standing still in sim time: the command timeout (0.5 s) and then braking from at most
     # 0.8 m/s at 1 m/s^2 (2.84 rad/s at 4 rad/s^2 meanwhile), plus a step of resolution.
     assert result.stop_sim <= result.source_timeouts + 0.8 + 0.2

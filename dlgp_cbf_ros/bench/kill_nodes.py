@@ -36,10 +36,15 @@ Run (the table of docs)::
     PYTHONPATH=. ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST .venv/bin/python \\
         -m dlgp_cbf_ros.bench.kill_nodes --domain-id 190 --respawn \\
         --nodes perception_node barrier_node controller_node
+
+``--json FILE`` also writes the rows (:class:`KillResult` fields), ``--log-dir`` keeps the node
+processes' output, ``--timeout`` is the wall time allowed per phase. The kill tests run it this
+way, one victim per process (test/test_kill_nodes.py says why).
 """
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+import json
 import math
 import os
 from pathlib import Path
@@ -50,6 +55,7 @@ import tempfile
 import time
 
 from dlgp_cbf_ros import launch_all
+from dlgp_cbf_ros.atomic import write_atomic
 from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
 from dlgp_cbf_ros.launcher import orchestration, parameters, stack
 
@@ -304,16 +310,26 @@ def main(argv=None):
     parser.add_argument('--respawn-delay', type=float, default=1.0)
     parser.add_argument('--repeats', type=int, default=1)
     parser.add_argument('--domain-id', type=int, default=None)
+    parser.add_argument('--timeout', type=float, default=120.0,
+                        help='wall time allowed per phase (start-up, stop, resume) [s]')
+    parser.add_argument('--log-dir', type=Path, default=None,
+                        help="keep the node processes' output here (default: deleted)")
+    parser.add_argument('--json', type=Path, default=None,
+                        help='also write the results to this file, a JSON list of rows')
     args = parser.parse_args(argv)
     if args.respawn and 'sim_node' in args.nodes:
         parser.error('--respawn: the simulator is never restarted, leave sim_node out')
+    if not args.timeout > 0.0:
+        parser.error(f'--timeout must be > 0, got {args.timeout}')
     results = []
     for victim in args.nodes:
         for repeat in range(args.repeats):
             result = run_kill(victim, args.world, args.method, args.kill_at, args.respawn,
-                              args.respawn_delay, args.domain_id)
+                              args.respawn_delay, args.domain_id, args.timeout, args.log_dir)
             print(f'{victim} #{repeat + 1}: {result}', file=sys.stderr, flush=True)
             results.append(result)
+    if args.json is not None:
+        write_atomic(args.json, json.dumps([asdict(result) for result in results], indent=1))
     print(format_table(results))
     return 0
 
