@@ -6,9 +6,10 @@ Each test runs the stack for a few seconds of realtime simulation, one process p
 session's ROS domain. Only behaviour is asserted; the delays are the benchmark's to measure.
 
 The benchmark runs in a process of its own, as its users run it: its observer is then the only
-DDS participant there. In the pytest process, beside a participant an earlier test left, the
+DDS participant there. In the pytest process, beside a participant an earlier test had left, the
 observer's teardown hung once in a Fast DDS lock cycle between two participants of one process
-(eProsima/Fast-DDS#6502, docs/robustness.md); a hang there now ends in a timeout, not a stuck run.
+(eProsima/Fast-DDS#6502, docs/robustness.md); a hang there would end in a timeout, not a stuck
+run.
 """
 
 import json

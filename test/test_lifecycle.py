@@ -302,3 +302,21 @@ def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(
 def test_autostart_with_bad_parameters_raises_at_construction(ros_context, executor):
     with pytest.raises(ValueError, match='no_such_barrier'):
         make_managed('barrier_node', ros_context, executor, barrier='no_such_barrier')
+
+
+@pytest.mark.parametrize('node_type', [PerceptionNode, BarrierNode, ControllerNode])
+def test_a_destroyed_node_leaves_the_ros_graph_without_waiting_for_the_garbage_collector(
+        ros_context, make_node, node_type):
+    # With the collector off, what rclpy leaves to it (the lifecycle state machine, which holds
+    # the node's handle) would keep the node, and its DDS participant, alive.
+    import gc
+    peer = make_node('graph_peer')
+    node = node_type(context=ros_context)
+    name = node.get_name()
+    gc.disable()
+    try:
+        assert name in peer.get_node_names()
+        node.destroy_node()
+        assert name not in peer.get_node_names()
+    finally:
+        gc.enable()

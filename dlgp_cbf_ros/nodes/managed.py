@@ -151,6 +151,18 @@ class ManagedNode(LifecycleNode):
             self.restart_timeline()
         return seconds
 
+    def destroy_node(self):
+        """Destroy the node, its lifecycle state machine included.
+
+        rclpy's ``LifecycleNode`` leaves its state machine, which holds the node's handle, to the
+        garbage collector: until a collection the node stays alive in the ROS graph, and its DDS
+        participant with it (measured: a destroyed barrier node was still listed by a peer 1 s
+        later, and gone after ``gc.collect()``). A second participant in the process is what
+        the Fast DDS teardown deadlock of docs/robustness.md needs.
+        """
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
     def _destroy_interfaces(self):
         self.is_active = False
         for publisher in self._managed_publishers:
