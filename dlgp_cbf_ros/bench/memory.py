@@ -82,11 +82,10 @@ MOVERS_DURATION = 25.0      # [s]
 def scan_inputs(simulator, odom_noise):
     """One scan and the pose handed to perception: ``(ranges, angles, pose, scan)``."""
     scan = simulator.scan()
-    angles = scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges))
     pose = simulator.pose
     if odom_noise > 0.0:
         pose, _ = simulator.odometry(odom_noise, odom_noise, 0.0)
-    return np.asarray(scan.ranges, dtype=float), angles, pose, scan
+    return np.asarray(scan.ranges, dtype=float), scan.angles, pose, scan
 
 
 def outline_errors(points, post_xy, radius, half_cell):

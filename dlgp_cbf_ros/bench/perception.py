@@ -126,9 +126,8 @@ def run(world_name, duration, speed, seed, match, replay=None):
     try:
         while simulator.time < duration and simulator.episode.running:
             scan = simulator.scan()
-            angles = scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges))
             start = time.perf_counter()
-            result = pipeline.process(scan.ranges, angles, simulator.pose, scan.stamp,
+            result = pipeline.process(scan.ranges, scan.angles, simulator.pose, scan.stamp,
                                       scan.range_min, scan.range_max)
             costs.append(time.perf_counter() - start)
             truth_xy = world.obstacle_poses(scan.stamp)[:, :2]

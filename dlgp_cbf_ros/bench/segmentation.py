@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 
+from dlgp_cbf_ros.bench.memory import scan_inputs
 from dlgp_cbf_ros.bench.perception import heading_command
 from dlgp_cbf_ros.perception.memory import MemoryParams
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
@@ -115,14 +116,12 @@ def run(seed):
                for name, _ in CONFIGURATIONS}
     try:
         while simulator.time < DURATION and simulator.episode.running:
-            scan = simulator.scan()
-            angles = scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges))
-            ranges = np.asarray(scan.ranges, dtype=float)
+            ranges, angles, pose, scan = scan_inputs(simulator, 0.0)
             order = pipelines if simulator.steps % 2 == 0 else pipelines[::-1]
             for name, pipeline in order:
                 record = records[name]
                 start = time.perf_counter()
-                result = pipeline.process(ranges, angles, simulator.pose, scan.stamp,
+                result = pipeline.process(ranges, angles, pose, scan.stamp,
                                           scan.range_min, scan.range_max)
                 record['cost'].append(time.perf_counter() - start)
                 correct, static_speeds = score(result.memory, world, scan.stamp,

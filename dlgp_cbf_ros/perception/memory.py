@@ -392,10 +392,10 @@ class ObstacleMemory:
         since[covered[~self._aged(since[covered], stamp)]] = stamp
         # This scan's static cells: the remembered ones are refreshed, the others stored.
         positions, found = _find(records['cell'], seen_static)
-        refreshed = records[positions[found]]
-        refreshed['seen_time'], refreshed['travel'] = stamp, 0.0
-        refreshed['point'] = points[found]
-        records[positions[found]] = refreshed
+        refreshed = positions[found]
+        records['seen_time'][refreshed] = stamp
+        records['travel'][refreshed] = 0.0
+        records['point'][refreshed] = points[found]
         stored = np.zeros(len(positions) - int(np.count_nonzero(found)), dtype=RECORD)
         stored['cell'], stored['point'] = seen_static[~found], points[~found]
         stored['seen_time'] = stored['stored_since'] = stamp
