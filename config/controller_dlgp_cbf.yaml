@@ -7,6 +7,7 @@ controller_node:
     mode: goal
     alpha_gain: 0.2          # alpha(h) = 0.2 h, as in the paper
     slack_weight: 100.0
+    retreat_weight: 0.0   # one shared slack, as published (docs/controller.md)
     max_linear_speed: 0.22
     min_linear_speed: -0.1
     max_angular_speed: 2.84

@@ -8,6 +8,7 @@ controller_node:
     mode: goal
     alpha_gain: 1.0
     slack_weight: 100.0
+    retreat_weight: 0.0   # one shared slack, as published (docs/controller.md)
     max_linear_speed: 0.22
     min_linear_speed: -0.1
     max_angular_speed: 2.84

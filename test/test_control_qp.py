@@ -424,3 +424,62 @@ def test_braking_distance_rejects_a_bad_deceleration_or_speed():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA, braking_deceleration=1.0)
     with pytest.raises(ValueError, match='speed'):
         qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.1, [-1.0, 0.0], 0.0), speed=math.nan)
+
+
+RETREAT_WEIGHT = 10.0
+
+
+def test_with_retreat_weight_a_squeezed_robot_stops_instead_of_approaching_the_static_obstacle():
+    qp = CBFQP(PAPER_LIMITS, L, 1.0, retreat_weight=RETREAT_WEIGHT)
+    # The squeeze of the shared-slack test above: static obstacle at the margin on +y, a mover
+    # closing in from -y. Moving away from the mover means approaching the static obstacle.
+    static = (0.0, np.array([0.0, -1.0]), 0.0)
+    mover = (0.05, np.array([0.0, 1.0]), -0.4)
+    u_safe, status = qp.certify([0.0, 0.0, 0.0], np.array([0.5, 0.0]), [static, mover])
+    assert status.status == RELAXED
+    assert 'no obstacle approached' in status.reason
+    assert abs(u_safe[1]) < 1e-4           # neither towards the static obstacle nor the mover
+    assert status.slack == pytest.approx(0.35, abs=1e-4)   # the mover row's retreat given up
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta=angles, ux=finite, uy=finite,
+       rows=st.lists(st.tuples(st.floats(-0.5, 2.0), finite, finite, finite), min_size=1,
+                     max_size=5))
+def test_with_retreat_weight_no_row_is_approached_while_a_stop_is_admissible(theta, ux, uy, rows):
+    assume(all(np.hypot(gx, gy) > 1e-3 for _, gx, gy, _ in rows))
+    qp = CBFQP(PAPER_LIMITS, L, ALPHA, retreat_weight=RETREAT_WEIGHT)
+    constraint = [(h, np.array([gx, gy]), dh_dt) for h, gx, gy, dh_dt in rows]
+    u_safe, status = qp.certify([0.0, 0.0, theta], [ux, uy], constraint)
+    # u = 0 is within the limits and meets min(b_k, 0) of every row, so every returned command
+    # keeps each obstacle's approach within what its row allows (the normalised row n . u >=
+    # min(b, 0)); only moving away may be given up.
+    for h, grad, dh_dt in constraint:
+        bound = (-dh_dt - ALPHA * h) / np.hypot(*grad)
+        assert grad @ u_safe / np.hypot(*grad) >= min(bound, 0.0) - 1e-4
+    assert status.status in (SOLVED, RELAXED)
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta=angles, ux=finite, uy=finite, h=st.floats(-0.5, 2.0), gx=finite, gy=finite,
+       dh_dt=finite)
+def test_with_one_satisfiable_row_the_retreat_weight_gives_the_shared_slack_answer(
+        theta, ux, uy, h, gx, gy, dh_dt):
+    assume(np.hypot(gx, gy) > 1e-3)
+    row = (h, np.array([gx, gy]), dh_dt)
+    shared, shared_status = CBFQP(PAPER_LIMITS, L, ALPHA).certify([0.0, 0.0, theta], [ux, uy],
+                                                                  row)
+    split, split_status = CBFQP(PAPER_LIMITS, L, ALPHA, retreat_weight=RETREAT_WEIGHT).certify(
+        [0.0, 0.0, theta], [ux, uy], row)
+    # Both penalties are exact: a row the limits can satisfy is satisfied, closest to u_nom.
+    # (A row they cannot satisfy is relaxed by both, the split one trading a little of the
+    # retreat for less deviation along a box edge nearly parallel to the row.)
+    assert split_status.status == shared_status.status
+    if shared_status.status == SOLVED:
+        np.testing.assert_allclose(split, shared, atol=1e-5)
+
+
+@pytest.mark.parametrize('weight', [0.0, -1.0, 100.0, 150.0, math.nan, math.inf])
+def test_a_retreat_weight_outside_zero_to_slack_weight_is_rejected(weight):
+    with pytest.raises(ValueError, match='retreat_weight'):
+        CBFQP(PAPER_LIMITS, L, ALPHA, slack_weight=100.0, retreat_weight=weight)

@@ -277,23 +277,25 @@ def test_reactivated_controller_does_not_take_a_command_received_before_as_fresh
     assert harness.last_status()['reason'] == 'no cmd_vel_in received'
 
 
-@pytest.mark.parametrize('name, parameters, reason', [
-    ('controller_node', {'method': 'mpc_dcbf', 'mode': 'filter'}, 'filter mode needs a CBF'),
+@pytest.mark.parametrize('name, parameters, reason, fix', [
+    ('controller_node', {'method': 'mpc_dcbf', 'mode': 'filter'}, 'filter mode needs a CBF',
+     ('mode', 'goal')),
     ('controller_node', {'mode': 'filter', 'sync_mode': 'latest', 'cmd_in_sync': 'answer'},
-     'cmd_in_sync answer needs sync_mode exact'),
-    ('barrier_node', {'barrier': 'no_such_barrier'}, "barrier='no_such_barrier'"),
+     'cmd_in_sync answer needs sync_mode exact', ('mode', 'goal')),
+    ('controller_node', {'retreat_weight': 200.0}, 'retreat_weight must be',
+     ('retreat_weight', 10.0)),
+    ('barrier_node', {'barrier': 'no_such_barrier'}, "barrier='no_such_barrier'",
+     ('barrier', 'dlgp_cbf')),
 ])
 def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(
-        name, parameters, reason, ros_context, executor, make_node, spin):
+        name, parameters, reason, fix, ros_context, executor, make_node, spin):
     node = make_managed(name, ros_context, executor, autostart=False, **parameters)
     client = LifecycleClient(make_node, executor, spin, name)
     assert not client.transition('configure')
     assert client.state() == 'unconfigured'
     assert reason in str(node.configure_failure)
     assert output_publishers(node, name) == 0
-    fixed = {'controller_node': Parameter('mode', value='goal'),
-             'barrier_node': Parameter('barrier', value='dlgp_cbf')}[name]
-    assert node.set_parameters([fixed])[0].successful
+    assert node.set_parameters([Parameter(fix[0], value=fix[1])])[0].successful
     assert client.transition('configure')
     assert client.state() == 'inactive'
     assert node.configure_failure is None

@@ -31,11 +31,28 @@ Several barrier rows (one per obstacle cluster, ``DLGPCBFPlus(max_rows > 1)``) s
 slack: every row is n_k . u + s >= b_k, so a relaxed solution spreads the least largest
 violation over them, and ``slow_down`` intersects the rows' scale intervals.
 
+With ``retreat_weight`` (the DLGP-CBF+ configuration) the relaxation has two levels. A row with
+b_k > 0 asks the leading point to move away from its obstacle (it is inside the margin, or the
+obstacle approaches); that part becomes a row of its own with its own slack r_k at the lower
+weight, and the shared slack s only relaxes "do not approach" (b_k capped at 0):
+
+    n_k . u + s >= min(b_k, 0),   n_k . u + r_k >= b_k,   r_k >= 0
+    cost + retreat_weight r_k + r_k^2 per row
+
+so when the rows conflict (a mover pushing the robot towards a static obstacle: the one shared
+slack splits the violation and the robot approaches both) the QP gives up moving away, not the
+"do not approach" part. While the step's box holds the stop (which meets every such part) s is
+fixed at 0 and no obstacle is approached at all; when it does not (acceleration limits while
+moving) s is weighted, and the priority holds approximately (K (w_r + 2 v_max) < slack_weight
+bounds what K retreats may buy). A stop between obstacles is preferred to driving into either.
+A row the limits can satisfy gets the same answer as with one slack (both weights exceed the
+deviation cost's slope, about 2 |u - u_nom|).
+
 OSQP is set up once per number of barrier rows K (the first time K occurs) with a dense
-(K + 3) x 3 constraint pattern whose entries are all stored, including
-the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by position in the stored
-pattern, so a dropped explicit zero would shift every later value. Each step updates q, A, l, u
-and warm-starts from the previous solution.
+(K + 3) x 3 constraint pattern (with ``retreat_weight`` (3K + 3) x (K + 3)) whose entries are
+all stored, including the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by
+position in the stored pattern, so a dropped explicit zero would shift every later value. Each
+step updates q, A, l, u and warm-starts from the previous solution.
 """
 
 import math
@@ -323,10 +340,20 @@ class CBFQP:
         travel (a first-order Taylor step along it; moving away earns nothing). The filter then
         slows down before a surface it approaches fast, and the stop is still at h = 0 (d = 0 at
         rest). None (default): the rows as given, the paper's CBF-QP.
+    retreat_weight : float or None
+        With a weight w_r (0 < w_r < ``slack_weight``), the part of a row that asks the leading
+        point to move away (b_k > 0) becomes a row with a slack of its own, r_k >= 0, penalised
+        by w_r r_k + r_k^2: when the rows and the limits conflict, the QP first gives up moving
+        away from an obstacle and only then (at ``slack_weight``) lets the leading point
+        approach one: exactly while ``bounds`` hold the stop, by the weights otherwise (K rows
+        need K (w_r + 2 v_max) < ``slack_weight``, v_max the fastest leading point speed). A
+        satisfiable row gets the shared slack's answer while w_r exceeds the deviation's slope
+        2 |u - u_nom|.
+        None (default): the one shared slack of the paper's CBF-QP.
     """
 
     def __init__(self, limits, leading_point_distance, alpha_gain, slack_weight=100.0,
-                 braking_deceleration=None):
+                 braking_deceleration=None, retreat_weight=None):
         if not (math.isfinite(alpha_gain) and alpha_gain > 0.0):
             raise ValueError(f'alpha_gain must be positive and finite, got {alpha_gain}')
         if not (math.isfinite(slack_weight) and slack_weight > 0.0):
@@ -340,7 +367,17 @@ class CBFQP:
                              f'{braking_deceleration}')
         self.slack_weight = float(slack_weight)
         self.braking_deceleration = braking_deceleration
+        if retreat_weight is not None and not (math.isfinite(retreat_weight)
+                                               and 0.0 < retreat_weight < self.slack_weight):
+            raise ValueError('retreat_weight must be None or in (0, slack_weight) so that '
+                             'moving away is given up before approaching, got '
+                             f'{retreat_weight} with slack_weight {self.slack_weight}')
+        self.retreat_weight = None if retreat_weight is None else float(retreat_weight)
         self._solvers = {1: self._setup_solver(1)}
+
+    def _retreat_columns(self, barrier_rows):
+        """Return the number of retreat slacks r_k: one per row with ``retreat_weight``, else 0."""
+        return 0 if self.retreat_weight is None else barrier_rows
 
     def _solver_for(self, barrier_rows):
         """Return the OSQP instance for ``barrier_rows`` rows (set up on first use, then kept)."""
@@ -349,20 +386,68 @@ class CBFQP:
         return self._solvers[barrier_rows]
 
     def _setup_solver(self, barrier_rows):
-        # The cost is 1/2 z^T P z + q^T z. The slack also gets a quadratic term of the same
-        # weight: it does not change the exact-penalty property (the slope at s = 0 is still
-        # slack_weight) but gives ADMM the curvature it needs to converge on this LP-like row.
-        cost = sparse.triu(sparse.diags([2.0, 2.0, 2.0 * self.slack_weight]), format='csc')
+        # The cost is 1/2 z^T P z + q^T z. Each slack also gets a quadratic term of its linear
+        # weight: it does not change the exact-penalty property (the slope at 0 is still the
+        # weight) but gives ADMM the curvature it needs to converge on this LP-like row.
+        retreats = self._retreat_columns(barrier_rows)
+        # A retreat slack's quadratic term has the deviation's unit weight, not retreat_weight:
+        # its slope w_r + 2 r_k stays near w_r, so that several retreating rows together still
+        # cost less than one approach (K (w_r + 2 r_max) < slack_weight).
+        cost = sparse.triu(sparse.diags([2.0, 2.0, 2.0 * self.slack_weight] + [2.0] * retreats),
+                           format='csc')
         # Every entry of the pattern is stored with a placeholder value: the real values,
         # zeros included, arrive through update(Ax=...), which relies on this exact pattern.
-        rows = barrier_rows + _LIMIT_ROWS
-        pattern = sparse.csc_matrix(np.ones((rows, _NUM_VARIABLES)))
+        rows = barrier_rows + _LIMIT_ROWS + 2 * retreats
+        variables = _NUM_VARIABLES + retreats
+        pattern = sparse.csc_matrix(np.ones((rows, variables)))
         solver = osqp.OSQP()
-        solver.setup(P=cost, q=np.zeros(_NUM_VARIABLES), A=pattern,
+        solver.setup(P=cost, q=np.zeros(variables), A=pattern,
                      l=np.full(rows, -np.inf), u=np.full(rows, np.inf),
                      verbose=False, rho=_RHO, adaptive_rho=False, warm_starting=True,
                      polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
         return solver
+
+    def _problem(self, u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral):
+        """Return the QP data ``(q, Ax, l, u)`` for the stored dense pattern of the solver.
+
+        Columns: u_x, u_y, s, then with ``retreat_weight`` one r_k per barrier row. Rows:
+        barrier (K), v, L w, s >= 0, then with ``retreat_weight`` the retreat rows
+        n_k . u + r_k >= min(b_k, v_max) (K) and r_k >= 0 (K), the barrier rows then asking only
+        n_k . u + s >= min(b_k, 0), with s = 0 while the box holds the stop. ``Ax`` is the
+        dense matrix in CSC (column) order. The
+        retreat demand is capped at the fastest leading point speed v_max of the box: no
+        command moves away faster, and an uncapped b_k (a flat gradient makes it huge) would
+        raise the slope of r_k's penalty, w_r + 2 r_k, above ``slack_weight``.
+        """
+        count = len(bounds_b)
+        retreats = self._retreat_columns(count)
+        matrix = np.zeros((count + _LIMIT_ROWS + 2 * retreats, _NUM_VARIABLES + retreats))
+        matrix[:count, :2] = normals
+        matrix[count:count + 2, :2] = [[cos_theta, sin_theta], [-sin_theta, cos_theta]]
+        matrix[:count, 2] = 1.0
+        matrix[count + 2, 2] = 1.0
+        lower = [bounds_b, [box.v_min, lateral[0], 0.0]]
+        upper = [np.full(count + _LIMIT_ROWS - 1, np.inf), [np.inf]]
+        cost = [-2.0 * u_nom[0], -2.0 * u_nom[1], self.slack_weight]
+        if retreats:
+            fastest = math.hypot(max(abs(box.v_min), abs(box.v_max)), max(map(abs, lateral)))
+            lower[0] = np.minimum(bounds_b, 0.0)
+            first = count + _LIMIT_ROWS
+            diagonal = np.arange(retreats)
+            matrix[first:first + retreats, :2] = normals
+            matrix[first + diagonal, _NUM_VARIABLES + diagonal] = 1.0
+            matrix[first + retreats + diagonal, _NUM_VARIABLES + diagonal] = 1.0
+            lower += [np.minimum(bounds_b, fastest), np.zeros(retreats)]
+            upper.append(np.full(2 * retreats, np.inf))
+            cost.extend([self.retreat_weight] * retreats)
+            if box.v_min <= 0.0 <= box.v_max and box.w_min <= 0.0 <= box.w_max:
+                # The stop meets every "do not approach" row: they hold exactly (s = 0), and
+                # no weight ratio can trade an approach for retreats from other obstacles.
+                upper[1][0] = 0.0
+        upper[0][count] = box.v_max
+        upper[0][count + 1] = lateral[1]
+        return (np.array(cost), matrix.ravel(order='F'), np.concatenate(lower),
+                np.concatenate(upper))
 
     def certify(self, state, u_nom, constraint, bounds=None, speed=0.0):
         """Return the admissible leading point velocity closest to ``u_nom``.
@@ -409,23 +494,18 @@ class CBFQP:
             return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraints, imposed,
                                               SOLVED, 0, 0.0, '')
 
-        # CSC order: column u_x, column u_y, column s; rows barrier (K), v, L w, slack.
         count = len(bounds_b)
         solver = self._solver_for(count)
-        solver.update(
-            q=np.array([-2.0 * u_nom[0], -2.0 * u_nom[1], self.slack_weight]),
-            Ax=np.concatenate([normals[:, 0], [cos_theta, -sin_theta, 0.0],
-                               normals[:, 1], [sin_theta, cos_theta, 0.0],
-                               np.ones(count), [0.0, 0.0, 1.0]]),
-            l=np.concatenate([bounds_b, [box.v_min, lateral[0], 0.0]]),
-            u=np.concatenate([np.full(count, np.inf), [box.v_max, lateral[1], np.inf]]))
+        q, matrix, lower, upper = self._problem(u_nom, normals, bounds_b, cos_theta, sin_theta,
+                                                box, lateral)
+        solver.update(q=q, Ax=matrix, l=lower, u=upper)
         start = time.perf_counter()
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if not _succeeded(result):
             # A warm start from a very different previous problem can stall ADMM near a
             # degenerate vertex; the same problem converges from a cold start.
-            solver.warm_start(x=np.zeros(_NUM_VARIABLES), y=np.zeros(count + _LIMIT_ROWS))
+            solver.warm_start(x=np.zeros(len(q)), y=np.zeros(len(lower)))
             result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
         solve_time = time.perf_counter() - start
@@ -440,8 +520,11 @@ class CBFQP:
         u_safe, v, w = self._within_limits(np.asarray(result.x[:2], dtype=float), theta, box)
         if not constraints:
             status, reason = SOLVED, 'speed limits active'
-        elif max(b - n @ u_safe for n, b in zip(normals, bounds_b)) > SLACK_TOLERANCE:
+        elif max(min(b, 0.0) - n @ u_safe for n, b in zip(normals, bounds_b)) > SLACK_TOLERANCE:
             status, reason = RELAXED, 'barrier conflicts with the speed limits: row relaxed'
+        elif max(b - n @ u_safe for n, b in zip(normals, bounds_b)) > SLACK_TOLERANCE:
+            status, reason = RELAXED, ('barrier conflicts with the speed limits: moving away '
+                                       'relaxed, no obstacle approached')
         else:
             status, reason = SOLVED, 'barrier or speed limits active'
         return u_safe, self._status((v, w), u_safe, u_nom, constraints, imposed, status,

@@ -97,6 +97,10 @@ PARAMETERS = (
     ParamSpec('alpha_gain', 0.2, 'gain of alpha(h) = gain * h (0.2 DLGP-CBF, 1.0 GP-CBF)',
               0.001, 100.0, unit='1/s'),
     ParamSpec('slack_weight', 100.0, 'penalty on the barrier-row slack of the QP', 1.0, 1e6),
+    ParamSpec('retreat_weight', 0.0, 'CBF-QP: > 0 (and < slack_weight): the part of a row '
+              'asking to move away from an obstacle gets its own slack at this lower penalty, '
+              'so conflicting rows give up retreating before approaching any obstacle; 0: one '
+              'shared slack, as published', 0.0, 1e6),
     ParamSpec('reachable_commands', False, 'CBF-QP: certify only commands reachable from the '
               'previous one within the time to the next (max_linear_accel, max_angular_accel); '
               'false: any command within the speed limits, as published'),
@@ -284,7 +288,8 @@ class ControllerNode(ManagedNode):
                 goal_tolerance=p.goal_tolerance, max_iter=p.mpc_max_iter))
         else:
             self.qp = CBFQP(self.limits, p.leading_point_distance, p.alpha_gain, p.slack_weight,
-                            p.max_linear_accel if p.braking_distance else None)
+                            p.max_linear_accel if p.braking_distance else None,
+                            p.retreat_weight or None)
         self.nominal = GoToGoal(p.nominal_speed, p.goal_tolerance, p.slowdown_distance)
         self.planner = None
         if p.nominal == 'planner':
