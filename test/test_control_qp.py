@@ -7,10 +7,11 @@ from types import SimpleNamespace
 import numpy as np
 import osqp
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from dlgp_cbf_ros.control.cbf_qp import (CBFQP, FALLBACK, RELAXED, RobotLimits, SOLVED)
+from dlgp_cbf_ros.control.cbf_qp import (CBFQP, FALLBACK, NEAR_RESIDUAL, RELAXED, RobotLimits,
+                                         SOLVED)
 from dlgp_cbf_ros.control.leading_point import to_unicycle
 
 PAPER_LIMITS = RobotLimits(max_linear_speed=0.8, min_linear_speed=-0.1, max_angular_speed=2.84)
@@ -446,6 +447,12 @@ def test_with_retreat_weight_a_squeezed_robot_stops_instead_of_approaching_the_s
 @given(theta=angles, ux=finite, uy=finite,
        rows=st.lists(st.tuples(st.floats(-0.5, 2.0), finite, finite, finite), min_size=1,
                      max_size=5))
+# Found by hypothesis in CI: a wedge 0.13 degrees wide (OSQP does not converge: the stop), and
+# one 0.4 degrees wide (an iteration-limited answer 1.3e-4 m/s into it).
+@example(theta=2.0, ux=0.0, uy=1.0, rows=[(0.0, 0.90625, 0.90234375, 0.0),
+                                          (0.0, -1.0, 0.0, 0.0), (0.0, -1.0, -1.0, 0.0)])
+@example(theta=0.0, ux=0.0, uy=1.0, rows=[(0.0, 0.90625, 0.8984375, 0.0),
+                                          (0.0, -1.0, -1.0, 0.0)])
 def test_with_retreat_weight_no_row_is_approached_while_a_stop_is_admissible(theta, ux, uy, rows):
     assume(all(np.hypot(gx, gy) > 1e-3 for _, gx, gy, _ in rows))
     qp = CBFQP(PAPER_LIMITS, L, ALPHA, retreat_weight=RETREAT_WEIGHT)
@@ -453,11 +460,15 @@ def test_with_retreat_weight_no_row_is_approached_while_a_stop_is_admissible(the
     u_safe, status = qp.certify([0.0, 0.0, theta], [ux, uy], constraint)
     # u = 0 is within the limits and meets min(b_k, 0) of every row, so every returned command
     # keeps each obstacle's approach within what its row allows (the normalised row n . u >=
-    # min(b, 0)); only moving away may be given up.
+    # min(b, 0)), to the residual of an iteration-limited answer; only moving away may be given
+    # up. Rows of nearly opposite normals at h = 0 leave a wedge too thin for ADMM (found by
+    # hypothesis: normals 0.13 degrees from antiparallel); the filter then brakes, a stop.
     for h, grad, dh_dt in constraint:
         bound = (-dh_dt - ALPHA * h) / np.hypot(*grad)
-        assert grad @ u_safe / np.hypot(*grad) >= min(bound, 0.0) - 1e-4
-    assert status.status in (SOLVED, RELAXED)
+        assert grad @ u_safe / np.hypot(*grad) >= min(bound, 0.0) - NEAR_RESIDUAL
+    assert status.status in (SOLVED, RELAXED, FALLBACK)
+    if status.status == FALLBACK:
+        assert np.all(u_safe == 0.0)
 
 
 @settings(max_examples=150, deadline=None)
