@@ -19,11 +19,12 @@ controller_node:
     # surface approached fast; the stop is still at h = 0.
     braking_distance: true
     slack_weight: 100.0
-    # When the rows conflict, give up moving away from an obstacle before approaching any
-    # (docs/controller.md, The QP and the slack policy). 10: an order of magnitude below
-    # slack_weight and above the deviation cost's slope (about 2 |u - u_nom| <= 3.4 m/s);
-    # chosen before the campaign, the only value run. 325 worlds against the one shared
-    # slack: success 256 -> 261, at fault 37 -> 36, not at fault 26 -> 21 (not significant).
+    # When the one-slack QP has to relax a row, solve again giving up moving away from an
+    # obstacle before approaching any (docs/controller.md, The QP and the slack policy).
+    # 10: an order of magnitude below slack_weight and above the deviation cost's slope
+    # (about 2 |u - u_nom| <= 3.4 m/s); chosen before the campaign, the only value run.
+    # 325 worlds against the one shared slack: success 256 -> 262, at fault 37 -> 36, not at
+    # fault 26 -> 21 (not significant).
     retreat_weight: 10.0
     max_linear_speed: 0.22
     min_linear_speed: -0.1

@@ -120,7 +120,7 @@ def test_flat_barrier_with_a_violated_condition_reports_the_violation_as_slack()
 def test_solver_failure_brakes_with_fallback_status():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    qp._solvers[1] = NonConvergingSolver()
+    qp._solvers[1, False] = NonConvergingSolver()
     u_safe, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5))
     np.testing.assert_array_equal(u_safe, [0.0, 0.0])
     assert (status.status, status.v, status.w) == (FALLBACK, 0.0, 0.0)
@@ -204,7 +204,7 @@ def test_a_row_missing_the_reachable_box_by_a_micrometre_per_second_is_relaxed_n
 def test_braking_in_a_reachable_box_that_excludes_the_stop_slows_down_as_fast_as_it_can():
     qp = CBFQP(PAPER_LIMITS, L, ALPHA)
 
-    qp._solvers[1] = NonConvergingSolver()
+    qp._solvers[1, False] = NonConvergingSolver()
     box = PAPER_LIMITS.reachable((0.6, 1.0), 1.0, 4.0, 0.1)
     _, status = qp.certify([0.0, 0.0, 0.0], [0.3, 0.0], (0.0, [-1.0, 0.0], -0.5), box)
     assert status.status == FALLBACK
@@ -349,9 +349,13 @@ def test_several_rows_are_all_satisfied_or_relaxed_with_the_reported_largest_vio
     assert status.h == min(h for h, _, _ in constraint)
     if status.status == SOLVED:
         assert min(conditions) >= -1e-4
-    # Within wide limits every row set without opposing rows is feasible: the QP then solves.
+    # One row asking for a speed within the wide limits (50 m/s in every direction of u) is
+    # feasible: the QP then solves. (A flat gradient can ask for more: |grad| = 0.016 with
+    # dh/dt = -1 asks for 64 m/s, found by hypothesis.)
     if len(rows) == 1:
-        assert status.status == SOLVED
+        h, grad, dh_dt = constraint[0]
+        if abs(-dh_dt - ALPHA * h) / np.hypot(*grad) < WIDE_LIMITS.max_linear_speed:
+            assert status.status == SOLVED
 
 
 def test_one_row_in_a_list_is_the_same_problem_as_the_row_itself():
@@ -447,8 +451,8 @@ def test_with_retreat_weight_a_squeezed_robot_stops_instead_of_approaching_the_s
 @given(theta=angles, ux=finite, uy=finite,
        rows=st.lists(st.tuples(st.floats(-0.5, 2.0), finite, finite, finite), min_size=1,
                      max_size=5))
-# Found by hypothesis in CI: a wedge 0.13 degrees wide (OSQP does not converge: the stop), and
-# one 0.4 degrees wide (an iteration-limited answer 1.3e-4 m/s into it).
+# Found by hypothesis: wedges 0.13 and 0.4 degrees wide, where ADMM ends up to 7e-4 m/s into
+# the wedge at its iteration limit or, split, does not converge (the one-slack answer stands).
 @example(theta=2.0, ux=0.0, uy=1.0, rows=[(0.0, 0.90625, 0.90234375, 0.0),
                                           (0.0, -1.0, 0.0, 0.0), (0.0, -1.0, -1.0, 0.0)])
 @example(theta=0.0, ux=0.0, uy=1.0, rows=[(0.0, 0.90625, 0.8984375, 0.0),
@@ -461,8 +465,7 @@ def test_with_retreat_weight_no_row_is_approached_while_a_stop_is_admissible(the
     # u = 0 is within the limits and meets min(b_k, 0) of every row, so every returned command
     # keeps each obstacle's approach within what its row allows (the normalised row n . u >=
     # min(b, 0)), to the residual of an iteration-limited answer; only moving away may be given
-    # up. Rows of nearly opposite normals at h = 0 leave a wedge too thin for ADMM (found by
-    # hypothesis: normals 0.13 degrees from antiparallel); the filter then brakes, a stop.
+    # up. A solver failure brakes: a stop.
     for h, grad, dh_dt in constraint:
         bound = (-dh_dt - ALPHA * h) / np.hypot(*grad)
         assert grad @ u_safe / np.hypot(*grad) >= min(bound, 0.0) - NEAR_RESIDUAL
@@ -482,12 +485,12 @@ def test_with_one_satisfiable_row_the_retreat_weight_gives_the_shared_slack_answ
                                                                   row)
     split, split_status = CBFQP(PAPER_LIMITS, L, ALPHA, retreat_weight=RETREAT_WEIGHT).certify(
         [0.0, 0.0, theta], [ux, uy], row)
-    # Both penalties are exact: a row the limits can satisfy is satisfied, closest to u_nom.
-    # (A row they cannot satisfy is relaxed by both, the split one trading a little of the
-    # retreat for less deviation along a box edge nearly parallel to the row.)
+    # The split QP is solved only when the one-slack QP relaxes a row; otherwise its answer
+    # stands. (A split QP from the start traded retreat for less deviation along a box edge
+    # nearly parallel to a satisfiable row: its multiplier exceeded retreat_weight.)
     assert split_status.status == shared_status.status
     if shared_status.status == SOLVED:
-        np.testing.assert_allclose(split, shared, atol=1e-5)
+        np.testing.assert_array_equal(split, shared)
 
 
 @pytest.mark.parametrize('weight', [0.0, -1.0, 100.0, 150.0, math.nan, math.inf])

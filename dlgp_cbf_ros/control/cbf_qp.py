@@ -31,10 +31,11 @@ Several barrier rows (one per obstacle cluster, ``DLGPCBFPlus(max_rows > 1)``) s
 slack: every row is n_k . u + s >= b_k, so a relaxed solution spreads the least largest
 violation over them, and ``slow_down`` intersects the rows' scale intervals.
 
-With ``retreat_weight`` (the DLGP-CBF+ configuration) the relaxation has two levels. A row with
-b_k > 0 asks the leading point to move away from its obstacle (it is inside the margin, or the
-obstacle approaches); that part becomes a row of its own with its own slack r_k at the lower
-weight, and the shared slack s only relaxes "do not approach" (b_k capped at 0):
+With ``retreat_weight`` (the DLGP-CBF+ configuration) a relaxation has two levels. The QP above
+is solved first; only when it has to relax a row is it solved again, split: a row with b_k > 0
+asks the leading point to move away from its obstacle (it is inside the margin, or the obstacle
+approaches); that part becomes a row of its own with its own slack r_k at the lower weight, and
+the shared slack s only relaxes "do not approach" (b_k capped at 0):
 
     n_k . u + s >= min(b_k, 0),   n_k . u + r_k >= b_k,   r_k >= 0
     cost + retreat_weight r_k + r_k^2 per row
@@ -45,11 +46,11 @@ slack splits the violation and the robot approaches both) the QP gives up moving
 fixed at 0 and no obstacle is approached at all; when it does not (acceleration limits while
 moving) s is weighted, and the priority holds approximately (K (w_r + 2 v_max) < slack_weight
 bounds what K retreats may buy). A stop between obstacles is preferred to driving into either.
-A row the limits can satisfy gets the same answer as with one slack (both weights exceed the
-deviation cost's slope, about 2 |u - u_nom|).
+Whenever the one-slack QP satisfies every row its answer is returned unchanged, and when the
+split QP does not converge the one-slack answer stands.
 
 OSQP is set up once per number of barrier rows K (the first time K occurs) with a dense
-(K + 3) x 3 constraint pattern (with ``retreat_weight`` (3K + 3) x (K + 3)) whose entries are
+(K + 3) x 3 constraint pattern (the split one (3K + 3) x (K + 3)) whose entries are
 all stored, including the ones that are currently zero: OSQP 1.x assigns ``update(Ax=...)`` by
 position in the stored pattern, so a dropped explicit zero would shift every later value. Each
 step updates q, A, l, u and warm-starts from the previous solution.
@@ -346,10 +347,9 @@ class CBFQP:
         by w_r r_k + r_k^2: when the rows and the limits conflict, the QP first gives up moving
         away from an obstacle and only then (at ``slack_weight``) lets the leading point
         approach one: exactly while ``bounds`` hold the stop, by the weights otherwise (K rows
-        need K (w_r + 2 v_max) < ``slack_weight``, v_max the fastest leading point speed). A
-        satisfiable row gets the shared slack's answer while w_r exceeds the deviation's slope
-        2 |u - u_nom|.
-        None (default): the one shared slack of the paper's CBF-QP.
+        need K (w_r + 2 v_max) < ``slack_weight``, v_max the fastest leading point speed). Used
+        only when the one-slack QP relaxes a row (module docstring); otherwise its answer is
+        returned. None (default): the one shared slack of the paper's CBF-QP.
     """
 
     def __init__(self, limits, leading_point_distance, alpha_gain, slack_weight=100.0,
@@ -373,23 +373,22 @@ class CBFQP:
                              'moving away is given up before approaching, got '
                              f'{retreat_weight} with slack_weight {self.slack_weight}')
         self.retreat_weight = None if retreat_weight is None else float(retreat_weight)
-        self._solvers = {1: self._setup_solver(1)}
+        self._solvers = {(1, False): self._setup_solver(1, False)}
 
-    def _retreat_columns(self, barrier_rows):
-        """Return the number of retreat slacks r_k: one per row with ``retreat_weight``, else 0."""
-        return 0 if self.retreat_weight is None else barrier_rows
+    def _solver_for(self, barrier_rows, split):
+        """Return the OSQP instance for ``barrier_rows`` rows, split into two levels or not.
 
-    def _solver_for(self, barrier_rows):
-        """Return the OSQP instance for ``barrier_rows`` rows (set up on first use, then kept)."""
-        if barrier_rows not in self._solvers:
-            self._solvers[barrier_rows] = self._setup_solver(barrier_rows)
-        return self._solvers[barrier_rows]
+        Each is set up on first use, then kept.
+        """
+        if (barrier_rows, split) not in self._solvers:
+            self._solvers[barrier_rows, split] = self._setup_solver(barrier_rows, split)
+        return self._solvers[barrier_rows, split]
 
-    def _setup_solver(self, barrier_rows):
+    def _setup_solver(self, barrier_rows, split):
         # The cost is 1/2 z^T P z + q^T z. Each slack also gets a quadratic term of its linear
         # weight: it does not change the exact-penalty property (the slope at 0 is still the
         # weight) but gives ADMM the curvature it needs to converge on this LP-like row.
-        retreats = self._retreat_columns(barrier_rows)
+        retreats = barrier_rows if split else 0
         # A retreat slack's quadratic term has the deviation's unit weight, not retreat_weight:
         # its slope w_r + 2 r_k stays near w_r, so that several retreating rows together still
         # cost less than one approach (K (w_r + 2 r_max) < slack_weight).
@@ -407,11 +406,11 @@ class CBFQP:
                      polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=10000)
         return solver
 
-    def _problem(self, u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral):
+    def _problem(self, u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral, split):
         """Return the QP data ``(q, Ax, l, u)`` for the stored dense pattern of the solver.
 
-        Columns: u_x, u_y, s, then with ``retreat_weight`` one r_k per barrier row. Rows:
-        barrier (K), v, L w, s >= 0, then with ``retreat_weight`` the retreat rows
+        Columns: u_x, u_y, s, then, ``split`` (with ``retreat_weight``), one r_k per barrier
+        row. Rows: barrier (K), v, L w, s >= 0, then, ``split``, the retreat rows
         n_k . u + r_k >= min(b_k, v_max) (K) and r_k >= 0 (K), the barrier rows then asking only
         n_k . u + s >= min(b_k, 0), with s = 0 while the box holds the stop. ``Ax`` is the
         dense matrix in CSC (column) order. The
@@ -420,7 +419,7 @@ class CBFQP:
         raise the slope of r_k's penalty, w_r + 2 r_k, above ``slack_weight``.
         """
         count = len(bounds_b)
-        retreats = self._retreat_columns(count)
+        retreats = count if split else 0
         matrix = np.zeros((count + _LIMIT_ROWS + 2 * retreats, _NUM_VARIABLES + retreats))
         matrix[:count, :2] = normals
         matrix[count:count + 2, :2] = [[cos_theta, sin_theta], [-sin_theta, cos_theta]]
@@ -494,22 +493,20 @@ class CBFQP:
             return u_nom.copy(), self._status((v, w), u_nom, u_nom, constraints, imposed,
                                               SOLVED, 0, 0.0, '')
 
-        count = len(bounds_b)
-        solver = self._solver_for(count)
-        q, matrix, lower, upper = self._problem(u_nom, normals, bounds_b, cos_theta, sin_theta,
-                                                box, lateral)
-        solver.update(q=q, Ax=matrix, l=lower, u=upper)
+        problem = (u_nom, normals, bounds_b, cos_theta, sin_theta, box, lateral)
         start = time.perf_counter()
-        result = solver.solve(raise_error=False)
-        iterations = int(result.info.iter)
-        if not _succeeded(result):
-            # A warm start from a very different previous problem can stall ADMM near a
-            # degenerate vertex; the same problem converges from a cold start.
-            solver.warm_start(x=np.zeros(len(q)), y=np.zeros(len(lower)))
-            result = solver.solve(raise_error=False)
-            iterations += int(result.info.iter)
+        result, iterations = self._solve(problem, split=False)
+        usable = _succeeded(result) or _nearly_converged(result)
+        if (usable and self.retreat_weight is not None and constraints
+                and max(bounds_b - normals @ result.x[:2]) > SLACK_TOLERANCE):
+            # The one slack had to relax a row: solve again giving up moving away before
+            # approaching (module docstring). If that fails, the one-slack answer stands.
+            split_result, split_iterations = self._solve(problem, split=True)
+            iterations += split_iterations
+            if _succeeded(split_result) or _nearly_converged(split_result):
+                result = split_result
         solve_time = time.perf_counter() - start
-        if not (_succeeded(result) or _nearly_converged(result)):
+        if not usable:
             # Brake: the admissible command nearest to a stop (the stop itself by default).
             v, w = min(max(0.0, box.v_min), box.v_max), min(max(0.0, box.w_min), box.w_max)
             u_brake = (np.zeros(2) if (v, w) == (0.0, 0.0)
@@ -529,6 +526,21 @@ class CBFQP:
             status, reason = SOLVED, 'barrier or speed limits active'
         return u_safe, self._status((v, w), u_safe, u_nom, constraints, imposed, status,
                                     iterations, solve_time, reason)
+
+    def _solve(self, problem, split):
+        """Solve ``problem`` (the arguments of :meth:`_problem`); return (result, iterations)."""
+        q, matrix, lower, upper = self._problem(*problem, split)
+        solver = self._solver_for(len(problem[2]), split)
+        solver.update(q=q, Ax=matrix, l=lower, u=upper)
+        result = solver.solve(raise_error=False)
+        iterations = int(result.info.iter)
+        if not _succeeded(result):
+            # A warm start from a very different previous problem can stall ADMM near a
+            # degenerate vertex; the same problem converges from a cold start.
+            solver.warm_start(x=np.zeros(len(q)), y=np.zeros(len(lower)))
+            result = solver.solve(raise_error=False)
+            iterations += int(result.info.iter)
+        return result, iterations
 
     def certify_slow_down(self, state, u_nom, constraint, bounds=None, speed=0.0):
         """Return ``s * u_nom`` with the largest speed scale s in [0, 1] the rows admit.
