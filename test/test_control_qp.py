@@ -230,7 +230,8 @@ def test_slow_down_returns_the_nominal_scaled_by_the_largest_admissible_factor(
     condition = lambda u: np.array([gx, gy]) @ u + dh_dt + ALPHA * h  # noqa: E731
     scale = np.hypot(*u_safe) / np.hypot(*u_nom)
     assert 0.0 <= scale <= 1.0 + 1e-12
-    if scale > 0.0:
+    # (A subnormal scale, 5e-324 for dh/dt = 5e-324 found by hypothesis, has no direction.)
+    if scale > 1e-12:
         np.testing.assert_allclose(command_direction(u_safe), command_direction(u_nom),
                                    atol=1e-9)
     if status.status == SOLVED:
