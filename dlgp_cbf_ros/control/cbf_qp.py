@@ -385,13 +385,13 @@ class CBFQP:
         return self._solvers[barrier_rows, split]
 
     def _setup_solver(self, barrier_rows, split):
-        # The cost is 1/2 z^T P z + q^T z. Each slack also gets a quadratic term of its linear
-        # weight: it does not change the exact-penalty property (the slope at 0 is still the
-        # weight) but gives ADMM the curvature it needs to converge on this LP-like row.
-        retreats = barrier_rows if split else 0
+        # The cost is 1/2 z^T P z + q^T z. The shared slack also gets a quadratic term of its
+        # linear weight: it does not change the exact-penalty property (the slope at 0 is still
+        # slack_weight) but gives ADMM the curvature it needs to converge on this LP-like row.
         # A retreat slack's quadratic term has the deviation's unit weight, not retreat_weight:
         # its slope w_r + 2 r_k stays near w_r, so that several retreating rows together still
         # cost less than one approach (K (w_r + 2 r_max) < slack_weight).
+        retreats = barrier_rows if split else 0
         cost = sparse.triu(sparse.diags([2.0, 2.0, 2.0 * self.slack_weight] + [2.0] * retreats),
                            format='csc')
         # Every entry of the pattern is stored with a placeholder value: the real values,
@@ -413,10 +413,10 @@ class CBFQP:
         row. Rows: barrier (K), v, L w, s >= 0, then, ``split``, the retreat rows
         n_k . u + r_k >= min(b_k, v_max) (K) and r_k >= 0 (K), the barrier rows then asking only
         n_k . u + s >= min(b_k, 0), with s = 0 while the box holds the stop. ``Ax`` is the
-        dense matrix in CSC (column) order. The
-        retreat demand is capped at the fastest leading point speed v_max of the box: no
-        command moves away faster, and an uncapped b_k (a flat gradient makes it huge) would
-        raise the slope of r_k's penalty, w_r + 2 r_k, above ``slack_weight``.
+        dense matrix in CSC (column) order. The retreat demand is capped at the fastest leading
+        point speed v_max of the box: no command moves away faster, and an uncapped b_k (a flat
+        gradient makes it huge) would raise the slope of r_k's penalty, w_r + 2 r_k, above
+        ``slack_weight``.
         """
         count = len(bounds_b)
         retreats = count if split else 0
@@ -426,7 +426,7 @@ class CBFQP:
         matrix[:count, 2] = 1.0
         matrix[count + 2, 2] = 1.0
         lower = [bounds_b, [box.v_min, lateral[0], 0.0]]
-        upper = [np.full(count + _LIMIT_ROWS - 1, np.inf), [np.inf]]
+        upper = [np.full(count, np.inf), [box.v_max, lateral[1], np.inf]]
         cost = [-2.0 * u_nom[0], -2.0 * u_nom[1], self.slack_weight]
         if retreats:
             fastest = math.hypot(max(abs(box.v_min), abs(box.v_max)), max(map(abs, lateral)))
@@ -442,9 +442,7 @@ class CBFQP:
             if box.v_min <= 0.0 <= box.v_max and box.w_min <= 0.0 <= box.w_max:
                 # The stop meets every "do not approach" row: they hold exactly (s = 0), and
                 # no weight ratio can trade an approach for retreats from other obstacles.
-                upper[1][0] = 0.0
-        upper[0][count] = box.v_max
-        upper[0][count + 1] = lateral[1]
+                upper[1][2] = 0.0
         return (np.array(cost), matrix.ravel(order='F'), np.concatenate(lower),
                 np.concatenate(upper))
 
