@@ -46,5 +46,7 @@ perception_node:
     memory_max_travel: 10.0
     memory_track_timeout: 2.0
     memory_track_max_std: 0.5
+    # A coasting mover hidden in the blind zone is kept this long (docs/perception.md); 0: off.
+    memory_blind_track_timeout: 20.0
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

@@ -259,6 +259,71 @@ def test_coasting_track_is_dropped_when_its_covariance_exceeds_the_bound():
     assert 0 < lifetime(tight) < lifetime(loose) < len(loose)
 
 
+# A slow mover passing 0.55 m beside a stopped robot: its centre is in the 0.9 m blind zone for
+# about 11 s (0.15 m/s), far longer than the 2 s track_timeout. A wall 3 m away on its far side
+# returns the beams that pass where it is not.
+BLIND_PASSER = Circle((2.5, 0.55), 0.2, (-0.15, 0.0))
+FAR_WALL = Wall((-6.0, 3.0), (6.0, 3.0))
+
+
+def pass_through_blind_zone(params=None, vanish_at=None):
+    """Scenes of BLIND_PASSER (gone from ``vanish_at`` s on) and FAR_WALL; the robot stands."""
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0),
+               [FAR_WALL] + ([BLIND_PASSER] if vanish_at is None or k * PERIOD < vanish_at
+                             else []))
+              for k in range(300)]
+    return [(t, result) for t, _, result in run(scenes, params)]
+
+
+def hidden_reports(results, track_id):
+    """(t, TrackEstimate) of ``track_id`` while it coasts as a mover."""
+    return [(t, track) for t, result in results for track in result.memory.tracks
+            if track.id == track_id and track.unseen_time > 0.0
+            and math.hypot(track.vx, track.vy) > 0.0]
+
+
+def passer_track_id(results):
+    (moving,) = {track.id for _, result in results[:60] for track in result.tracks
+                 if math.hypot(track.vx, track.vy) > 0.1}
+    return moving
+
+
+def test_mover_hidden_in_the_blind_zone_coasts_at_constant_velocity_until_it_is_seen_again():
+    results = pass_through_blind_zone()
+    track_id = passer_track_id(results)
+    coasting = hidden_reports(results, track_id)
+    longest = max(track.unseen_time for _, track in coasting)
+    assert longest > 2.0 * MemoryParams().track_timeout       # beyond the ordinary budget
+    first_size = coasting[0][1].a
+    for t, track in coasting:
+        truth = BLIND_PASSER.centre(t)
+        assert math.hypot(track.x - truth[0], track.y - truth[1]) < 0.15
+        assert track.a <= first_size + 0.05                  # the outline does not balloon
+        own = [result for time, result in results if time == t][0].memory
+        assert np.count_nonzero(own.cell_track_ids == track_id) >= 8
+    # Out of the blind zone on the other side, the same track is measured again.
+    assert any(track.id == track_id for t, result in results if t > coasting[-1][0]
+               for track in result.tracks)
+
+
+def test_without_the_blind_budget_a_hidden_mover_is_forgotten_after_track_timeout():
+    results = pass_through_blind_zone(PerceptionParams(memory=MemoryParams(
+        blind_track_timeout=0.0)))
+    coasting = hidden_reports(results, passer_track_id(results))
+    assert max(track.unseen_time for _, track in coasting) <= (
+        MemoryParams().track_timeout + 1e-9)
+
+
+def test_hidden_mover_is_dropped_once_the_beams_through_it_return_from_beyond():
+    kept = pass_through_blind_zone()
+    track_id = passer_track_id(kept)
+    vanish_at = hidden_reports(kept, track_id)[0][0] + 3.0   # hidden for 3 s by then
+    gone = pass_through_blind_zone(vanish_at=vanish_at)
+    assert passer_track_id(gone) == track_id
+    last = max(t for t, _ in hidden_reports(gone, track_id))
+    assert vanish_at - PERIOD - 1e-9 <= last <= vanish_at + 1e-9
+
+
 def test_memory_off_reports_no_coasting_track_and_no_remembered_cell():
     scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [MOVER] + ([SCREEN] if k >= 20 else []))
               for k in range(25)]

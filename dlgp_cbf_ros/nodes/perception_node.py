@@ -126,6 +126,10 @@ PARAMETERS = (
               60.0, unit='s'),
     ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
               'predicted centre exceeds this', 0.01, 10.0, unit='m'),
+    ParamSpec('memory_blind_track_timeout', 20.0, 'a coasting mover whose predicted core is in '
+              'the blind zone (nearer than range_min) and not refuted by returns from beyond it '
+              'is kept this long unseen instead of memory_track_timeout, whatever its '
+              'covariance (0: off)', 0.0, 600.0, unit='s'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -182,9 +186,13 @@ def pipeline_params(values):
     """Build :class:`PerceptionParams` from the declared parameter values."""
     memory = None
     if values.memory:
-        memory = MemoryParams(values.memory_timeout, values.memory_blind_timeout,
-                              values.memory_max_travel, values.memory_track_timeout,
-                              values.memory_track_max_std, values.memory_background_age)
+        memory = MemoryParams(static_timeout=values.memory_timeout,
+                              blind_timeout=values.memory_blind_timeout,
+                              max_travel=values.memory_max_travel,
+                              track_timeout=values.memory_track_timeout,
+                              track_max_std=values.memory_track_max_std,
+                              background_age=values.memory_background_age,
+                              blind_track_timeout=values.memory_blind_track_timeout)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

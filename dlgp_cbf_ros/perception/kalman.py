@@ -134,6 +134,10 @@ class EllipseKalmanFilter:
         self.filter.F, self.filter.Q = transition_model(dt, self.params)
         self.filter.predict()
 
+    def stop_accelerating(self):
+        """Zero the acceleration estimate, keeping its covariance: predict at constant velocity."""
+        self.filter.x[4:6] = 0.0
+
     def update(self, measurement):
         """Correct the state with a :class:`~dlgp_cbf_ros.perception.measurement.Measurement`."""
         a_pred, b_pred, theta_pred = self.filter.x[6:9]

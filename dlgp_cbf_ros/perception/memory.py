@@ -44,6 +44,20 @@ without memory (a coasting track's wide gate would otherwise take the merged clu
 :func:`ellipse_cells` rasterises a coasting mover's outline, so its cells move with the
 prediction; a coasting static track needs none (its cells are remembered).
 
+A mover inside the blind zone cannot be seen at all, and a slow one stays there for longer than
+``track_timeout``: the robot then forgot a mover beside it and drove into it (21 of the 25
+at-fault mover collisions of the 325-world campaign of 2026-12-22 were in worlds with the
+VLP-16's 0.9 m). With ``blind_track_timeout`` a coasting mover whose predicted core is in the
+blind zone is kept for up to that long unseen, whatever its covariance, until every beam
+through its core returns from beyond it (the evidence that clears a blind cell) or, once its
+prediction has left the blind zone, the core is visible and free (the prediction may leave
+before the mover, which is then partly visible and re-measured). From when it is hidden it
+is predicted at constant velocity (its acceleration extrapolated over seconds drifts) and its
+outline stops growing: the mover's cells are the outline, and one grown around the robot
+marked the robot's surroundings, where the mover was, free (measured in ``clutter_0_035``).
+20 s by default: a mover reported moving (0.1 m/s or faster) crosses the 1.8 m of a VLP-16's
+blind zone in at most 18 s beside a stopped robot.
+
 Each remembered cell also keeps when it was stored (first seen static since it was last not
 remembered): :meth:`ObstacleMemory.established` tells the segmentation
 (:mod:`~dlgp_cbf_ros.perception.segmentation`) which cells of a scan have been static for
@@ -91,6 +105,10 @@ class MemoryParams:
         occupied in this scan that the memory has held as static for at least this long
         without a refutation is background, and no cluster joins background and foreground
         cells [s]. 0 turns it off (one clustering of all cells, as published).
+    blind_track_timeout : float
+        A coasting mover whose predicted core is in the blind zone, with no beam through the
+        core returning from beyond it, is kept this long unseen [s] instead of
+        ``track_timeout``, whatever its covariance; 0 turns this off (module docstring).
     """
 
     static_timeout: float = 10.0
@@ -99,6 +117,7 @@ class MemoryParams:
     track_timeout: float = 2.0
     track_max_std: float = 0.5
     background_age: float = 1.0
+    blind_track_timeout: float = 20.0
 
 
 def trust_value(trust):
@@ -322,9 +341,10 @@ class ObstacleMemory:
             value = getattr(self.params, name)
             if not value > 0.0:
                 raise ValueError(f'memory {name} must be > 0, got {value}')
-        if not (math.isfinite(self.params.background_age) and self.params.background_age >= 0.0):
-            raise ValueError('memory background_age must be finite and >= 0, got '
-                             f'{self.params.background_age}')
+        for name in ('background_age', 'blind_track_timeout'):
+            value = getattr(self.params, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'memory {name} must be finite and >= 0, got {value}')
         self.geometry = None
         self.records = np.zeros(0, dtype=RECORD)
         self.last_pose = None

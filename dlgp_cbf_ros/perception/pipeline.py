@@ -21,7 +21,7 @@ from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryPara
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
-from dlgp_cbf_ros.perception.tracking import centre_std, Tracker, TrackerParams
+from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
 
 CELL_POINTS = ('mean_return', 'centre')
 
@@ -61,8 +61,9 @@ class PerceptionParams:
         A cluster is partly hidden if a beam beside it is nearer by more than this [m].
     shape : ShapeParams
     tracker : TrackerParams
-        With memory on, its ``coast_time`` and ``coast_max_std`` are replaced by the memory's
-        ``track_timeout`` and ``track_max_std``.
+        With memory on, its ``coast_time``, ``coast_max_std`` and ``blind_coast_time`` are
+        replaced by the memory's ``track_timeout``, ``track_max_std`` and
+        ``blind_track_timeout``.
     memory : MemoryParams or None
         The obstacle memory's bounds; None turns the memory off (published behaviour: the
         outputs hold this scan only, tracks die after ``max_misses``).
@@ -212,7 +213,8 @@ class PerceptionPipeline:
         if self.params.memory is not None:
             self.memory = ObstacleMemory(self.params.memory)
             tracker_params = replace(tracker_params, coast_time=self.params.memory.track_timeout,
-                                     coast_max_std=self.params.memory.track_max_std)
+                                     coast_max_std=self.params.memory.track_max_std,
+                                     blind_coast_time=self.params.memory.blind_track_timeout)
         self.tracker = Tracker(tracker_params)
         self.last_stamp = None
 
@@ -322,7 +324,11 @@ class PerceptionPipeline:
                                         self._cell_points(occupancy)[~moving])
         # Coasting tracks coast only while hidden (memory module docstring): dropped when the
         # core of their predicted ellipse is visible and free, or after max_misses when the
-        # beams through it end on it (seen, but merged into another cluster).
+        # beams through it end on it (seen, but merged into another cluster). With
+        # blind_track_timeout, a mover whose core is in the blind zone, or was hidden there
+        # and is not yet visible and free, is hidden unless every beam through its core
+        # returned from beyond it; while its outline reaches into the blind zone the beams
+        # through it prove nothing beyond it (a real VLP-16 reads them as no return).
         tracker = self.tracker
         coasting = tracker.coasting()
         if coasting:
@@ -330,11 +336,24 @@ class PerceptionPipeline:
             cores = np.array([track.filter.centre for track in coasting])
             half = np.array([0.5 * max(shape.b, geometry.resolution) for shape in shapes])
             extent = np.array([shape.a for shape in shapes]) + geometry.resolution
+            refuted = np.zeros(len(coasting), dtype=bool)
+            if tracker.params.blind_coast_time > 0.0:
+                distance = np.hypot(*(cores - free_space.sensor_xy).T)
+                moving = np.array([track.moving for track in coasting])
+                candidate = moving & ((distance - half < free_space.range_min)
+                                      | np.array([track.hidden for track in coasting]))
+                refuted[candidate] = free_space.returned_beyond(cores[candidate],
+                                                                half[candidate])
+                shield = candidate & ~refuted & (distance - extent < free_space.range_min)
+                free_space.block(cores[shield], extent[shield])
             reach, rho = free_space.reach(cores, half)
             free = reach > rho + half
             seen_merged = ~free & (reach >= rho - extent)
             misses = np.array([track.misses for track in coasting])
-            gone = free | (seen_merged & (misses > tracker.params.max_misses))
+            gone = free | (seen_merged & (misses > tracker.params.max_misses)) | refuted
+            if tracker.params.blind_coast_time > 0.0:
+                for track, hidden in zip(coasting, candidate & ~(refuted | free)):
+                    track.set_hidden(bool(hidden))
             tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])
             coasting = [track for track, drop in zip(coasting, gone) if not drop]
         # What is seen or remembered: a coasting mover's outline takes only the other cells.
@@ -350,9 +369,7 @@ class PerceptionPipeline:
             cells = np.setdiff1d(ellipse_cells(geometry, (estimate.x, estimate.y), estimate.a,
                                                estimate.b, estimate.theta), occupied)
             occupied = np.union1d(occupied, cells)
-            params = tracker.params
-            trust = 1.0 - max(track.unseen_time / params.coast_time,
-                              centre_std(track.filter.centre_covariance) / params.coast_max_std)
+            trust = tracker.coast_trust(track)
             ring_cells.append(cells)
             ring_velocities.append(np.tile((estimate.vx, estimate.vy), (len(cells), 1)))
             ring_ids.append(np.full(len(cells), estimate.id, dtype=np.int32))

@@ -65,6 +65,12 @@ class TrackerParams:
         and covariance (see :meth:`Tracker.step`).
     coast_max_std : float
         Largest standard deviation (major axis) of a coasting track's predicted centre [m].
+    blind_coast_time : float
+        0: off. > 0 (perception memory): a coasting track reported moving whose predicted core
+        the caller marked hidden in the sensor's blind zone (:meth:`Track.set_hidden`) is
+        deleted only after this long unseen [s], however wide its covariance; its reported
+        growth is frozen and its prediction continues at constant velocity from when it was hidden
+        (:meth:`Track.set_hidden`; module :mod:`~dlgp_cbf_ros.perception.memory`).
     min_semi_axis : float
         Lower bound of reported semi-axes [m].
     kalman : KalmanParams
@@ -79,6 +85,7 @@ class TrackerParams:
     velocity_window: float = 1.0
     coast_time: float = 0.0
     coast_max_std: float = math.inf
+    blind_coast_time: float = 0.0
     min_semi_axis: float = 0.05
     kalman: KalmanParams = KalmanParams()
 
@@ -156,6 +163,10 @@ class Track:
         self.time = 0.0             # [s] since the first measurement
         self.unseen_time = 0.0      # [s] since the last measurement
         self.moving = False         # velocity significant at the last measurement
+        # Set by the caller while the track coasts (set_hidden): its predicted core is in the
+        # sensor's blind zone and no beam refutes it (TrackerParams.blind_coast_time).
+        self.hidden = False
+        self.std_at_hiding = 0.0    # [m] centre std when it was last marked hidden
         self.std_at_update = centre_std(self.filter.centre_covariance)
         # (time, centre (2,), noise (2, 2)) of recent circle fits; bounded in count too, for
         # stamps closer together than any sensor's.
@@ -173,12 +184,25 @@ class Track:
         self.time += dt
         self.unseen_time += dt
 
+    def set_hidden(self, hidden):
+        """Mark the coasting track as hidden in the blind zone, or not (``blind_coast_time``).
+
+        On being hidden it continues at its current velocity (a constant acceleration
+        extrapolated over seconds drifts), and its outline stops growing (see
+        :meth:`Tracker.estimate`).
+        """
+        if hidden and not self.hidden:
+            self.filter.stop_accelerating()
+            self.std_at_hiding = centre_std(self.filter.centre_covariance)
+        self.hidden = hidden
+
     def update(self, measurement):
         """Correct the filter with ``measurement`` and restart the unseen clock."""
         self.filter.update(measurement)
         self.hits += 1
         self.misses = 0
         self.unseen_time = 0.0
+        self.hidden = False
         self.std_at_update = centre_std(self.filter.centre_covariance)
         self._remember(measurement)
 
@@ -313,8 +337,29 @@ class Tracker:
             return True
         if p.coast_time <= 0.0:
             return track.misses > p.max_misses
+        if self.hidden_in_blind_zone(track):
+            return track.unseen_time > p.blind_coast_time + 1e-9
         return (track.unseen_time > p.coast_time + 1e-9
                 or centre_std(track.filter.centre_covariance) > p.coast_max_std)
+
+    def hidden_in_blind_zone(self, track):
+        """Whether ``track`` coasts under the blind-zone budget (``blind_coast_time``)."""
+        return (self.params.blind_coast_time > 0.0 and track.hidden and track.moving
+                and track.misses > 0)
+
+    def coast_trust(self, track):
+        """Trust in [0, 1] of a coasting track: 1 minus its used share of the coasting budget.
+
+        The budget is ``coast_time`` and ``coast_max_std``, or ``blind_coast_time`` alone for a
+        track hidden in the blind zone (:meth:`hidden_in_blind_zone`).
+        """
+        p = self.params
+        if self.hidden_in_blind_zone(track):
+            used = track.unseen_time / p.blind_coast_time
+        else:
+            used = max(track.unseen_time / p.coast_time,
+                       centre_std(track.filter.centre_covariance) / p.coast_max_std)
+        return min(max(1.0 - used, 0.0), 1.0)
 
     def coasting(self):
         """Return the confirmed tracks without a measurement in the last frame (memory on)."""
@@ -346,7 +391,12 @@ class Tracker:
         ellipse = kalman.ellipse(self.params.min_semi_axis)
         growth = 0.0
         if track.misses:
-            growth = max(0.0, centre_std(kalman.centre_covariance) - track.std_at_update)
+            std = centre_std(kalman.centre_covariance)
+            if self.hidden_in_blind_zone(track):
+                # The cells are the outline: one grown around the robot would mark the
+                # robot's surroundings, where the mover is, free.
+                std = min(std, track.std_at_hiding)
+            growth = max(0.0, std - track.std_at_update)
         return TrackEstimate(track.id, ellipse.cx, ellipse.cy, ellipse.a + growth,
                              ellipse.b + growth, ellipse.theta, float(velocity[0]),
                              float(velocity[1]), float(acceleration[0]), float(acceleration[1]),
