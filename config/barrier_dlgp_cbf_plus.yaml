@@ -14,6 +14,12 @@ barrier_node:
     # on 100 random + 100 clutter worlds, 4 -> 1 with 150 ms command latency
     # (docs/experiment_and_campaigns.md, Campaign: DLGP-CBF+ rows per cluster and braking distance).
     plus_max_rows: 4
+    # The same rows at the robot centre too, written for the leading point velocity, keeping the
+    # body disc off the cells (body_margin 0): the leading point rows alone let the flank or the
+    # back of the robot reach an obstacle. At-fault collisions 30 -> 22 on 325 worlds
+    # (docs/experiment_and_campaigns.md, Movers hidden in the blind zone and body rows).
+    body_rows: true
+    body_margin: 0.0
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U

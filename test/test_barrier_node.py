@@ -107,28 +107,51 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     assert_constraint(received[0], leading, value)
 
 
-def test_dlgp_cbf_plus_with_rows_publishes_one_row_per_obstacle_cluster(
-        harness, executor, spin):
+def plus_rows_published(harness, executor, spin, **parameters):
+    """One DLGP-CBF+ constraint (4 rows per point): its columns, the robot and a fitted core."""
     _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
                                                   plus_max_rows=4,
-                                                  downsample_strategy='nearest')
+                                                  downsample_strategy='nearest', **parameters)
     cells_pub.publish(cells_msg(1.0))
     odom_pub.publish(odom_msg(1.0))
     assert spin(executor, lambda: len(received) == 1)
     columns = read_cloud(received[0], required=('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'))
     robot = np.array(POSE[:2])
-    leading = robot + LEADING * np.array([math.cos(POSE[2]), math.sin(POSE[2])])
     barrier = DLGPCBFPlus(max_rows=4)
     barrier.fit(*downsample(CELLS.astype(np.float32).astype(float),
                             VELOCITIES.astype(np.float32).astype(float), robot, 'nearest'))
+    return received[0], columns, robot, barrier
+
+
+def test_dlgp_cbf_plus_with_rows_publishes_one_row_per_obstacle_cluster(
+        harness, executor, spin):
+    msg, columns, robot, barrier = plus_rows_published(harness, executor, spin)
+    leading = robot + LEADING * np.array([math.cos(POSE[2]), math.sin(POSE[2])])
     rows = barrier.evaluate_rows(leading)
     # Two clusters: the three cells near (1, 0.5) and the one at (-0.5, 1.5).
-    assert received[0].width == 2 == len(rows.h)
+    assert msg.width == 2 == len(rows.h)
     np.testing.assert_array_equal(columns['x'], [leading[0]] * 2)
     np.testing.assert_allclose(columns['h'], rows.h, rtol=1e-12)
     np.testing.assert_allclose(np.column_stack([columns['grad_x'], columns['grad_y']]),
                                rows.grad, rtol=1e-12)
     np.testing.assert_allclose(columns['dh_dt'], rows.dh_dt, rtol=1e-12)
+
+
+def test_body_rows_follow_the_leading_point_rows_in_the_same_constraint(
+        harness, executor, spin):
+    msg, columns, robot, barrier = plus_rows_published(harness, executor, spin, body_rows=True)
+    heading = np.array([math.cos(POSE[2]), math.sin(POSE[2])])
+    leading_rows = barrier.evaluate_rows(robot + LEADING * heading)
+    centre_rows = barrier.evaluate_rows(robot)
+    assert msg.width == 4
+    # The body rows keep the body disc off the cells: body_margin 0 instead of the 0.1 m margin.
+    np.testing.assert_allclose(columns['h'],
+                               np.concatenate([leading_rows.h, centre_rows.h + 0.1]), rtol=1e-12)
+    grad = np.column_stack([columns['grad_x'], columns['grad_y']])
+    np.testing.assert_allclose(grad[:2], leading_rows.grad, rtol=1e-12)
+    np.testing.assert_allclose(grad[2:], (centre_rows.grad @ heading)[:, None] * heading,
+                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(columns['dh_dt'][2:], centre_rows.dh_dt, rtol=1e-12)
 
 
 def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):

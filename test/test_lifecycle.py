@@ -286,6 +286,10 @@ def test_reactivated_controller_does_not_take_a_command_received_before_as_fresh
      ('retreat_weight', 10.0)),
     ('barrier_node', {'barrier': 'no_such_barrier'}, "barrier='no_such_barrier'",
      ('barrier', 'dlgp_cbf')),
+    ('barrier_node', {'barrier': 'dlgp_cbf_plus', 'plus_max_rows': 20, 'body_rows': True},
+     'plus_max_rows must be <= 16', ('plus_max_rows', 4)),
+    ('barrier_node', {'barrier': 'gp_cbf', 'body_rows': True}, 'body_rows needs barrier',
+     ('body_rows', False)),
 ])
 def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(
         name, parameters, reason, fix, ros_context, executor, make_node, spin):

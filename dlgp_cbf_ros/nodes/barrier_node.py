@@ -19,6 +19,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
+from dlgp_cbf_ros.barrier.body_rows import body_rows, stacked_rows
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES
 from dlgp_cbf_ros.nodes.clouds import read_cloud
@@ -65,6 +66,11 @@ PARAMETERS = (
               'K > 1 = one barrier per obstacle cluster (cells nearer than 2 (footprint_radius '
               '+ safety_margin) linked), the K with the smallest h published', 1,
               MAX_CONSTRAINT_ROWS),
+    ParamSpec('body_rows', False, 'DLGP-CBF+: also publish the rows of the barrier at the '
+              'robot centre, written for the leading point velocity, so that the body disc and '
+              'not only the disc around the leading point stays off the cells (docs/barrier.md)'),
+    ParamSpec('body_margin', 0.0, 'DLGP-CBF+ body rows: clearance kept between the body disc '
+              '(footprint_radius around the robot centre) and the cells', 0.0, 5.0, unit='m'),
     ParamSpec('gp_length_scale', 0.17, 'GP-CBF kernel length scale', 0.01, 100.0, unit='m'),
     ParamSpec('gp_noise', 1e-4, 'GP-CBF noise variance sigma_y^2 on the diagonal of K', 0.0,
               1.0),
@@ -124,6 +130,14 @@ class BarrierNode(ManagedNode):
     def build(self, params):
         """Build the barrier and the interfaces."""
         self.barrier = make_barrier(params)
+        if params.body_rows and params.barrier != 'dlgp_cbf_plus':
+            raise ValueError('body_rows needs barrier dlgp_cbf_plus (its h is in metres), got '
+                             f'{params.barrier!r}')
+        rows = params.plus_max_rows if params.barrier == 'dlgp_cbf_plus' else 1
+        if params.body_rows and 2 * rows > MAX_CONSTRAINT_ROWS:
+            raise ValueError(f'body_rows doubles the {rows} constraint rows beyond '
+                             f'{MAX_CONSTRAINT_ROWS}: plus_max_rows must be <= '
+                             f'{MAX_CONSTRAINT_ROWS // 2}')
         self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
                                                             STAGE_QOS)
         self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
@@ -229,6 +243,10 @@ class BarrierNode(ManagedNode):
         distance = self.params.leading_point_distance
         leading = robot + distance * np.array([math.cos(yaw), math.sin(yaw)])
         rows = self.barrier.evaluate_rows(leading)
+        if self.params.body_rows:
+            rows = stacked_rows(rows, body_rows(self.barrier, robot, yaw,
+                                                self.params.safety_margin
+                                                - self.params.body_margin))
         out_header = Header(stamp=odom_header.stamp, frame_id=odom_header.frame_id or 'odom')
         self.constraint_pub.publish(make_constraint_cloud(out_header, leading, rows))
         count = len(rows.h)

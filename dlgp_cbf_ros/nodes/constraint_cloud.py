@@ -1,9 +1,12 @@
 """The ``barrier/constraint`` message: barrier rows at the leading point as a ``PointCloud2``.
 
-One point per constraint row, float64 fields ``CONSTRAINT_FIELDS``; every row is evaluated at
-the same point (the virtual leading point, fields ``x``, ``y``). Zero points mean no obstacle
-data, no constraint; one point is the single barrier of DLGP-CBF, GP-CBF and DLGP-CBF+; up to
-``MAX_CONSTRAINT_ROWS`` points are DLGP-CBF+'s rows per obstacle cluster (``plus_max_rows``).
+One point per constraint row, float64 fields ``CONSTRAINT_FIELDS``; every row is written for
+the velocity of the same point (the virtual leading point, fields ``x``, ``y``): its h changes
+at ``grad . u`` with u that point's velocity. Zero points mean no obstacle data, no constraint;
+one point is the single barrier of DLGP-CBF, GP-CBF and DLGP-CBF+; up to
+``MAX_CONSTRAINT_ROWS`` points are DLGP-CBF+'s rows per obstacle cluster (``plus_max_rows``),
+followed with ``body_rows`` by the same barrier's rows at the robot centre
+(:mod:`~dlgp_cbf_ros.barrier.body_rows`).
 The barrier node writes it with :func:`make_constraint_cloud`, the controller reads it with
 :func:`constraint_from_cloud` (layout in docs/design.md).
 """
