@@ -130,14 +130,14 @@ class BarrierNode(ManagedNode):
     def build(self, params):
         """Build the barrier and the interfaces."""
         self.barrier = make_barrier(params)
-        if params.body_rows and params.barrier != 'dlgp_cbf_plus':
-            raise ValueError('body_rows needs barrier dlgp_cbf_plus (its h is in metres), got '
-                             f'{params.barrier!r}')
-        rows = params.plus_max_rows if params.barrier == 'dlgp_cbf_plus' else 1
-        if params.body_rows and 2 * rows > MAX_CONSTRAINT_ROWS:
-            raise ValueError(f'body_rows doubles the {rows} constraint rows beyond '
-                             f'{MAX_CONSTRAINT_ROWS}: plus_max_rows must be <= '
-                             f'{MAX_CONSTRAINT_ROWS // 2}')
+        if params.body_rows:
+            if params.barrier != 'dlgp_cbf_plus':
+                raise ValueError('body_rows needs barrier dlgp_cbf_plus (its h is in metres), '
+                                 f'got {params.barrier!r}')
+            if 2 * params.plus_max_rows > MAX_CONSTRAINT_ROWS:
+                raise ValueError(f'body_rows doubles the {params.plus_max_rows} constraint rows '
+                                 f'beyond {MAX_CONSTRAINT_ROWS}: plus_max_rows must be <= '
+                                 f'{MAX_CONSTRAINT_ROWS // 2}')
         self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
                                                             STAGE_QOS)
         self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)

@@ -67,10 +67,10 @@ class TrackerParams:
         Largest standard deviation (major axis) of a coasting track's predicted centre [m].
     blind_coast_time : float
         0: off. > 0 (perception memory): a coasting track reported moving whose predicted core
-        the caller marked hidden in the sensor's blind zone (:meth:`Track.set_hidden`) is
-        deleted only after this long unseen [s], however wide its covariance; its reported
-        growth is frozen and its prediction continues at constant velocity from when it was hidden
-        (:meth:`Track.set_hidden`; module :mod:`~dlgp_cbf_ros.perception.memory`).
+        the caller marked hidden in the sensor's blind zone is deleted only after this long
+        unseen [s], however wide its covariance; from when it was hidden its reported growth
+        is frozen and its prediction continues at constant velocity (:meth:`Track.set_hidden`;
+        module :mod:`~dlgp_cbf_ros.perception.memory`).
     min_semi_axis : float
         Lower bound of reported semi-axes [m].
     kalman : KalmanParams
