@@ -20,6 +20,14 @@ barrier_node:
     # (docs/experiment_and_campaigns.md, Movers hidden in the blind zone and body rows).
     body_rows: true
     body_margin: 0.0
+    # And the rows at the leading point's braking stop point for the odometry speed (the
+    # launcher sets stop_deceleration to the preset's max_linear_accel), which replace the
+    # controller's first-order braking_distance (off in controller_dlgp_cbf_plus.yaml): the
+    # surface the robot would stop at is a row before it is the nearest to the leading point.
+    # 325 worlds: at fault 22 -> 20, success 267 -> 270 (not significant; random 94 % -> 97 %
+    # with 0 at fault); issue-14 faults at fault 1 / 1 / 0 / 0 -> 0 / 0 / 0 / 0
+    # (docs/experiment_and_campaigns.md, Stop rows, measured).
+    stop_rows: true
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U

@@ -14,10 +14,11 @@ controller_node:
     # swings w between +-2.84 rad/s step to step near obstacles and the robot cannot follow:
     # 4 of the 8 at-fault collisions of the first random-world campaign (docs/experiment_and_campaigns.md).
     reachable_commands: true
-    # Impose every barrier row at the braking stop point: h + v^2 / (2 max_linear_accel)
-    # min(0, grad h . e) (docs/controller.md, The QP and the slack policy). Slows down before a
-    # surface approached fast; the stop is still at h = 0.
-    braking_distance: true
+    # Off: the barrier node's stop rows (config/barrier_dlgp_cbf_plus.yaml) evaluate the
+    # barrier at the braking stop point itself. With true every row would be imposed at the
+    # stop point to first order, h + v^2 / (2 max_linear_accel) min(0, grad h . e)
+    # (docs/controller.md, The QP and the slack policy), the stop rows a second time.
+    braking_distance: false
     slack_weight: 100.0
     # When the one-slack QP has to relax a row, solve again giving up moving away from an
     # obstacle before approaching any (docs/controller.md, The QP and the slack policy).

@@ -33,13 +33,14 @@ def cells_msg(seconds, points=CELLS, velocities=VELOCITIES):
         'track_id': np.full(len(points), -1, dtype=np.int32)})
 
 
-def odom_msg(seconds, pose=POSE):
+def odom_msg(seconds, pose=POSE, speed=0.0):
     msg = Odometry()
     msg.header = Header(stamp=sec_to_stamp(seconds), frame_id='odom')
     msg.child_frame_id = 'base_footprint'
     msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
     msg.pose.pose.orientation.z = math.sin(pose[2] / 2)
     msg.pose.pose.orientation.w = math.cos(pose[2] / 2)
+    msg.twist.twist.linear.x = speed
     return msg
 
 
@@ -107,13 +108,13 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     assert_constraint(received[0], leading, value)
 
 
-def plus_rows_published(harness, executor, spin, **parameters):
+def plus_rows_published(harness, executor, spin, speed=0.0, **parameters):
     """One DLGP-CBF+ constraint (4 rows per point): its columns, the robot and a fitted core."""
     _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
                                                   plus_max_rows=4,
                                                   downsample_strategy='nearest', **parameters)
     cells_pub.publish(cells_msg(1.0))
-    odom_pub.publish(odom_msg(1.0))
+    odom_pub.publish(odom_msg(1.0, speed=speed))
     assert spin(executor, lambda: len(received) == 1)
     columns = read_cloud(received[0], required=('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'))
     robot = np.array(POSE[:2])
@@ -152,6 +153,33 @@ def test_body_rows_follow_the_leading_point_rows_in_the_same_constraint(
     np.testing.assert_allclose(grad[2:], (centre_rows.grad @ heading)[:, None] * heading,
                                rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(columns['dh_dt'][2:], centre_rows.dh_dt, rtol=1e-12)
+
+
+def test_stop_rows_follow_at_the_braking_stop_point_of_the_odometry_speed(
+        harness, executor, spin):
+    # 0.6 m/s with 1.5 m/s^2: the leading point stops 0.12 m further along the heading.
+    msg, columns, robot, barrier = plus_rows_published(harness, executor, spin, speed=0.6,
+                                                       body_rows=True, stop_rows=True,
+                                                       stop_deceleration=1.5)
+    heading = np.array([math.cos(POSE[2]), math.sin(POSE[2])])
+    leading = robot + LEADING * heading
+    stop = barrier.evaluate_rows(leading + 0.12 * heading)
+    assert msg.width == 6
+    np.testing.assert_allclose(columns['h'][4:], stop.h, rtol=1e-12)
+    np.testing.assert_allclose(np.column_stack([columns['grad_x'], columns['grad_y']])[4:],
+                               stop.grad, rtol=1e-12)
+    np.testing.assert_allclose(columns['dh_dt'][4:], stop.dh_dt, rtol=1e-12)
+    # The cluster ahead is nearer to the stop point, the one behind farther.
+    np.testing.assert_array_equal(np.sign(stop.h - barrier.evaluate_rows(leading).h), [-1, 1])
+
+
+def test_stop_rows_drop_odometry_with_a_non_finite_speed(harness, executor, spin):
+    node, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
+                                                     stop_rows=True)
+    cells_pub.publish(cells_msg(1.0))
+    odom_pub.publish(odom_msg(1.0, speed=math.nan))
+    assert not spin(executor, lambda: len(received) > 0, timeout=0.3)
+    assert node.drops.values()['dropped:odom:non_finite'] == 1
 
 
 def test_exact_mode_pairs_identical_stamps_only(harness, executor, spin):

@@ -288,8 +288,12 @@ def test_reactivated_controller_does_not_take_a_command_received_before_as_fresh
      ('barrier', 'dlgp_cbf')),
     ('barrier_node', {'barrier': 'dlgp_cbf_plus', 'plus_max_rows': 20, 'body_rows': True},
      'plus_max_rows must be <= 16', ('plus_max_rows', 4)),
-    ('barrier_node', {'barrier': 'gp_cbf', 'body_rows': True}, 'body_rows needs barrier',
-     ('body_rows', False)),
+    ('barrier_node', {'barrier': 'gp_cbf', 'body_rows': True},
+     'body_rows and stop_rows need barrier dlgp_cbf_plus', ('body_rows', False)),
+    ('barrier_node', {'barrier': 'dlgp_cbf', 'stop_rows': True},
+     'body_rows and stop_rows need barrier dlgp_cbf_plus', ('stop_rows', False)),
+    ('barrier_node', {'barrier': 'dlgp_cbf_plus', 'plus_max_rows': 12, 'body_rows': True,
+                      'stop_rows': True}, 'plus_max_rows must be <= 10', ('plus_max_rows', 4)),
 ])
 def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(
         name, parameters, reason, fix, ros_context, executor, make_node, spin):

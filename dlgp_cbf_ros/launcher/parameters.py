@@ -64,7 +64,8 @@ def run_overrides(args, world, stamped=(False, False)):
                      'lockstep_timeout': 2.0 * args.stall_timeout},
         'perception_node': {},
         'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf',
-                         'footprint_radius': float(MODELS[world.robot.model].footprint_radius)},
+                         'footprint_radius': float(MODELS[world.robot.model].footprint_radius),
+                         'stop_deceleration': float(preset['max_linear_accel'])},
         'controller_node': {
             'method': args.method,
             'nominal': args.nominal,

@@ -4,7 +4,10 @@ Thin ROS wrapper around :mod:`dlgp_cbf_ros.barrier`. It converts messages, appli
 training-set selection (:mod:`dlgp_cbf_ros.barrier.sampling`), refits once per new
 ``obstacle_cells`` message and evaluates h, grad h and dh/dt at p + L [cos th, sin th]. The
 ``barrier/constraint`` layout, the stamps and the pairing rules are those of docs/design.md.
-Malformed inputs (:func:`read_cells`, :func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`),
+With DLGP-CBF+ it can also publish the rows at the robot centre (``body_rows``) and at the leading
+point's braking stop point for the odometry speed (``stop_rows``), after the leading point rows.
+Malformed inputs (:func:`read_cells`, :func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`, and
+with ``stop_rows`` :func:`~dlgp_cbf_ros.nodes.input_checks.odometry_speed`),
 stamps before the newest of their topic, unpaired stamps and frame mismatches are dropped and
 counted by reason on ``diagnostics``; stamps that jump back (a clock reset) forget every waiting
 input.
@@ -20,11 +23,13 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 from dlgp_cbf_ros.barrier.body_rows import body_rows, stacked_rows
+from dlgp_cbf_ros.barrier.stop_rows import stop_rows
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
 from dlgp_cbf_ros.barrier.sampling import STRATEGIES
 from dlgp_cbf_ros.nodes.clouds import read_cloud
 from dlgp_cbf_ros.nodes.constraint_cloud import make_constraint_cloud, MAX_CONSTRAINT_ROWS
-from dlgp_cbf_ros.nodes.input_checks import check_values, MAX_COORDINATE, MAX_SPEED, odometry_pose
+from dlgp_cbf_ros.nodes.input_checks import (check_values, MAX_COORDINATE, MAX_SPEED,
+                                             odometry_pose, odometry_speed)
 from dlgp_cbf_ros.nodes.managed import MANAGED_PARAMETERS, ManagedNode, run_node
 from dlgp_cbf_ros.nodes.messages import make_status, stamp_key, stamp_to_sec
 from dlgp_cbf_ros.nodes.parameters import ParamSpec
@@ -71,6 +76,12 @@ PARAMETERS = (
               'not only the disc around the leading point stays off the cells (docs/barrier.md)'),
     ParamSpec('body_margin', 0.0, 'DLGP-CBF+ body rows: clearance kept between the body disc '
               '(footprint_radius around the robot centre) and the cells', 0.0, 5.0, unit='m'),
+    ParamSpec('stop_rows', False, 'DLGP-CBF+: also publish the rows of the barrier at the '
+              'point where the leading point stops if the robot brakes now (odometry speed v, '
+              'stop_deceleration a: v |v| / (2 a) ahead of it), so that the surface the robot '
+              'would stop at is a row before it is the nearest (docs/barrier.md)'),
+    ParamSpec('stop_deceleration', 1.0, 'DLGP-CBF+ stop rows: braking deceleration (the '
+              "launcher sets the robot preset's max_linear_accel)", 0.01, 100.0, unit='m/s^2'),
     ParamSpec('gp_length_scale', 0.17, 'GP-CBF kernel length scale', 0.01, 100.0, unit='m'),
     ParamSpec('gp_noise', 1e-4, 'GP-CBF noise variance sigma_y^2 on the diagonal of K', 0.0,
               1.0),
@@ -130,14 +141,15 @@ class BarrierNode(ManagedNode):
     def build(self, params):
         """Build the barrier and the interfaces."""
         self.barrier = make_barrier(params)
-        if params.body_rows:
+        sets = 1 + int(params.body_rows) + int(params.stop_rows)
+        if sets > 1:
             if params.barrier != 'dlgp_cbf_plus':
-                raise ValueError('body_rows needs barrier dlgp_cbf_plus (its h is in metres), '
-                                 f'got {params.barrier!r}')
-            if 2 * params.plus_max_rows > MAX_CONSTRAINT_ROWS:
-                raise ValueError(f'body_rows doubles the {params.plus_max_rows} constraint rows '
-                                 f'beyond {MAX_CONSTRAINT_ROWS}: plus_max_rows must be <= '
-                                 f'{MAX_CONSTRAINT_ROWS // 2}')
+                raise ValueError('body_rows and stop_rows need barrier dlgp_cbf_plus (its h is '
+                                 f'in metres), got {params.barrier!r}')
+            if sets * params.plus_max_rows > MAX_CONSTRAINT_ROWS:
+                raise ValueError(f'body_rows and stop_rows make {sets} x {params.plus_max_rows} '
+                                 f'constraint rows, beyond {MAX_CONSTRAINT_ROWS}: plus_max_rows '
+                                 f'must be <= {MAX_CONSTRAINT_ROWS // sets}')
         self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
                                                             STAGE_QOS)
         self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
@@ -188,7 +200,8 @@ class BarrierNode(ManagedNode):
 
     def on_odom(self, msg):
         """Evaluate the barrier for one odometry message (paired or newest-fit, per sync mode)."""
-        odom = (msg.header, odometry_pose(msg))
+        speed = odometry_speed(msg) if self.params.stop_rows else 0.0
+        odom = (msg.header, odometry_pose(msg), speed)
         stamp = self.accept_stamp('odom', msg.header.stamp)
         if self.params.sync_mode == 'exact':
             key = stamp_key(msg.header.stamp)
@@ -228,8 +241,8 @@ class BarrierNode(ManagedNode):
     # --- core calls ---------------------------------------------------------------------------
 
     def _evaluate(self, odom, cells):
-        """Evaluate at the pose of ``odom = (header, (x, y, yaw))`` with ``cells``."""
-        odom_header, (x, y, yaw) = odom
+        """Evaluate at ``odom = (header, (x, y, yaw), speed)`` with ``cells``."""
+        odom_header, (x, y, yaw), speed = odom
         header, points, velocities = cells
         if header.frame_id and odom_header.frame_id and header.frame_id != odom_header.frame_id:
             self.drops.count('odom', 'frame_mismatch')
@@ -247,6 +260,9 @@ class BarrierNode(ManagedNode):
             rows = stacked_rows(rows, body_rows(self.barrier, robot, yaw,
                                                 self.params.safety_margin
                                                 - self.params.body_margin))
+        if self.params.stop_rows:
+            rows = stacked_rows(rows, stop_rows(self.barrier, leading, yaw, speed,
+                                                self.params.stop_deceleration))
         out_header = Header(stamp=odom_header.stamp, frame_id=odom_header.frame_id or 'odom')
         self.constraint_pub.publish(make_constraint_cloud(out_header, leading, rows))
         count = len(rows.h)

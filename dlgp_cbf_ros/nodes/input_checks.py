@@ -205,3 +205,16 @@ def odometry_pose(msg, world_frame=None):
         raise InputRejected('bad_quaternion', f'odometry quaternion has |q|^2 = {norm_sq:g}, '
                             'not 1')
     return np.array([position[0], position[1], yaw_of(q)])
+
+
+def odometry_speed(msg):
+    """Return the forward speed [m/s] of a ``nav_msgs/Odometry``, negative reversing.
+
+    REP-105: ``twist`` is given in the child frame, so ``linear.x`` is along the heading.
+
+    Raises
+    ------
+    InputRejected
+        ``non_finite``, or ``out_of_range`` beyond :data:`MAX_SPEED`.
+    """
+    return float(check_values([msg.twist.twist.linear.x], 'odometry speed', MAX_SPEED)[0])

@@ -52,9 +52,14 @@ def fit_circle(points, iterations=3):
     # Three points fit any circle exactly and leave no residual to estimate the noise from.
     if len(points) < 4:
         return None
+    count = len(points)
     mean = points.mean(axis=0)
     local = points - mean          # centring keeps the normal equations well conditioned
-    design = np.column_stack([2.0 * local, np.ones(len(local))])
+    # Design and Jacobian matrices are filled in place: numpy's per-call overhead, not the
+    # arithmetic, is what a fit of a few dozen points costs.
+    design = np.empty((count, 3))
+    np.multiply(local, 2.0, out=design[:, :2])
+    design[:, 2] = 1.0
     target = np.einsum('ij,ij->i', local, local)
     normal = design.T @ design
     if np.linalg.cond(normal) > 1e12:
@@ -65,13 +70,16 @@ def fit_circle(points, iterations=3):
     if not radius_sq > 0.0:
         return None
     radius = np.sqrt(radius_sq)
+    jacobian = np.empty((count, 3))
+    jacobian[:, 2] = -1.0
     for iteration in range(iterations + 1):
         offsets = local - centre
         distances = np.hypot(offsets[:, 0], offsets[:, 1])
-        if np.any(distances == 0.0):
+        if not distances.all():
             return None
         residuals = distances - radius
-        jacobian = np.column_stack([-offsets / distances[:, None], -np.ones(len(local))])
+        np.divide(offsets, distances[:, None], out=jacobian[:, :2])
+        np.negative(jacobian[:, :2], out=jacobian[:, :2])
         try:
             inverse_information = np.linalg.inv(jacobian.T @ jacobian)
         except np.linalg.LinAlgError:
@@ -82,6 +90,6 @@ def fit_circle(points, iterations=3):
         centre = centre + step[:2]
         radius = radius + step[2]
     rms = float(np.sqrt(np.mean(residuals ** 2)))
-    residual_variance = residuals @ residuals / (len(points) - 3)
+    residual_variance = residuals @ residuals / (count - 3)
     return CircleFit(centre + mean, float(radius), rms,
                      residual_variance * inverse_information[:2, :2])

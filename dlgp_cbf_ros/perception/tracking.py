@@ -146,8 +146,9 @@ def window_velocity_significance(times, centres, noises):
     weighted = np.einsum('ijk,ik->ij', weights, centres)
     b0 = weighted.sum(axis=0)
     b1 = tau @ weighted
-    normal = np.block([[w0, w1], [w1, w2]])
-    velocity = np.linalg.solve(normal, np.r_[b0, b1])[2:]
+    normal = np.empty((4, 4))
+    normal[:2, :2], normal[:2, 2:], normal[2:, :2], normal[2:, 2:] = w0, w1, w1, w2
+    velocity = np.linalg.solve(normal, np.concatenate([b0, b1]))[2:]
     information = w2 - w1 @ np.linalg.solve(w0, w1)
     return math.sqrt(max(float(velocity @ information @ velocity), 0.0))
 
