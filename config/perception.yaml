@@ -48,5 +48,8 @@ perception_node:
     memory_track_max_std: 0.5
     # A coasting mover hidden in the blind zone is kept this long (docs/perception.md); 0: off.
     memory_blind_track_timeout: 20.0
+    # Remember the whole outline of static circles (docs/perception.md, Round outlines): success
+    # 270 -> 280 of 325 with DLGP-CBF+, at fault 20 -> 21; not measured with the other methods.
+    memory_round_outlines: false
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

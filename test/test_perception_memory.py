@@ -422,3 +422,44 @@ def test_reach_is_the_smallest_free_range_of_the_beams_through_each_disc(field_o
         expected = ranges[through].min() if through.any() else ranges[np.argmin(gap)]
         assert reach[k] == expected
     assert checked > 100
+
+
+def test_round_outlines_remember_the_side_of_a_post_the_scans_never_showed():
+    # Driving past a post (surface 0.25 m from the path) the LiDAR sees its side facing the
+    # start; the quadrant the robot's flank meets last (towards +x) is behind the visible rim
+    # until the post is in the 0.9 m blind zone. With round_outlines the fitted circle's
+    # outline is remembered there too, its points on the fitted rim (within the fit's error
+    # of the true outline, not at the cell centres) and nowhere in the free space.
+    post = Circle((2.5, 0.55), 0.3)
+    unseen_side = np.array(post.start) + 0.3 * np.array([math.cos(-math.pi / 3),
+                                                         math.sin(-math.pi / 3)])
+    scenes = approach([post], distance=2.9, duration=7.0)
+    plain = list(run(scenes))[-1][2].memory
+    completed = list(run(scenes, PerceptionParams(memory=MemoryParams(round_outlines=True))))
+    memory = completed[-1][2].memory
+    assert len(cells_near(plain.cell_points, unseen_side, 0.08)) == 0
+    assert len(cells_near(memory.cell_points, unseen_side, 0.08)) >= 1
+    near = np.hypot(*(memory.cell_points - post.start).T) <= 0.5
+    distance = np.abs(np.hypot(*(memory.cell_points[near] - post.start).T) - post.radius)
+    assert np.all(distance <= 0.04)
+    assert not np.any(memory.cell_velocities[near])
+
+
+def test_round_outline_cells_a_beam_passes_through_are_not_remembered():
+    # The robot stands 1.7 m before a post with a wall behind it: the far side of the fitted
+    # outline is remembered (no beam reaches it) once its track has been static for
+    # background_age (1 s), and no remembered cell lies where a beam of the last scan passed
+    # beyond it.
+    shapes = [Circle((2.0, 0.0), 0.3), Wall((3.5, -2.0), (3.5, 2.0))]
+    pose = (0.0, 0.0, 0.0)
+    pipeline = PerceptionPipeline(PerceptionParams(memory=MemoryParams(round_outlines=True)))
+    rng = np.random.default_rng(0)
+    for k in range(20):
+        ranges = blinded(render(shapes, pose, k * PERIOD, rng), math.inf)
+        result = pipeline.process(ranges, beam_angles(), pose, k * PERIOD, VLP16_RANGE_MIN,
+                                  RANGE_MAX)
+    centres = result.memory.cell_centres
+    far_side = cells_near(centres, (2.3, 0.0), 0.08)
+    assert len(far_side) >= 1 and len(cells_near(result.cell_centres, (2.3, 0.0), 0.08)) == 0
+    free = FreeSpace(ranges, beam_angles(), pose, VLP16_RANGE_MIN, RANGE_MAX)
+    assert not np.any(free.visible_free(centres, np.full(len(centres), 0.1 / math.sqrt(2.0))))

@@ -130,6 +130,10 @@ PARAMETERS = (
               'the blind zone (nearer than range_min) and not refuted by returns from beyond it '
               'is kept this long unseen instead of memory_track_timeout, whatever its '
               'covariance (0: off)', 0.0, 600.0, unit='s'),
+    ParamSpec('memory_round_outlines', False, 'remember the whole outline of a static obstacle '
+              'measured as a circle, not only the cells seen (the side the robot passes is '
+              'seen at a grazing angle, if at all), except cells a beam of the scan proves '
+              'free'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -192,7 +196,8 @@ def pipeline_params(values):
                               track_timeout=values.memory_track_timeout,
                               track_max_std=values.memory_track_max_std,
                               background_age=values.memory_background_age,
-                              blind_track_timeout=values.memory_blind_track_timeout)
+                              blind_track_timeout=values.memory_blind_track_timeout,
+                              round_outlines=values.memory_round_outlines)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

@@ -49,12 +49,16 @@ class Measurement:
         Covariance of the centre from the circle fit [m^2] (zero for a bounding ellipse). The
         filter adds it to its position noise: a short visible arc fixes the centre poorly along
         the line of sight.
+    rim_radius : float
+        Radius of the fitted circle [m] when ``round`` (the ellipse is that circle enlarged to
+        contain every cell centre); 0 otherwise.
     """
 
     ellipse: Ellipse
     round: bool
     occluded: bool = False
     centre_covariance: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    rim_radius: float = 0.0
 
 
 def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
@@ -93,5 +97,6 @@ def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
                 radius = max(circle.radius, float(reach), params.min_semi_axis)
                 ellipse = Ellipse(float(circle.centre[0]), float(circle.centre[1]),
                                   radius, radius, 0.0)
-                return Measurement(ellipse, True, occluded, circle.centre_covariance)
+                return Measurement(ellipse, True, occluded, circle.centre_covariance,
+                                   circle.radius)
     return Measurement(min_bounding_ellipse(cell_centres, params.min_semi_axis), False, occluded)

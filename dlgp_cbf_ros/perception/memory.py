@@ -58,6 +58,19 @@ marked the robot's surroundings, where the mover was, free (measured in ``clutte
 20 s by default: a mover reported moving (0.1 m/s or faster) crosses the 1.8 m of a VLP-16's
 blind zone in at most 18 s beside a stopped robot.
 
+A LiDAR sees the side of a round obstacle that faces it; the side the robot passes is seen at
+a grazing angle, if at all, before it enters the blind zone, so the memory can lack the very
+cells the robot's flank meets (17 of the 20 at-fault contacts of DLGP-CBF+ in the 325-world
+campaign of 2026-12-22 were 38-77 degrees off the heading, 16 of them with h > 0 one step
+before, all in worlds with the VLP-16's 0.9 m). With ``round_outlines`` the cells on the
+outline of every track measured as a circle in this scan (the shape-aware centre of
+:mod:`~dlgp_cbf_ros.perception.measurement`) and static for ``background_age`` (a mover is
+reported static until its velocity test has evidence) are stored as if seen, at the nearest
+point of the fitted circle, except those this scan proves free (visible and passed by every
+beam through them); from then on they are remembered cells like any other, kept in the blind
+zone until returns from beyond them refute them. Off by default: docs/perception.md, "Round
+outlines", has the measurements.
+
 Each remembered cell also keeps when it was stored (first seen static since it was last not
 remembered): :meth:`ObstacleMemory.established` tells the segmentation
 (:mod:`~dlgp_cbf_ros.perception.segmentation`) which cells of a scan have been static for
@@ -109,6 +122,10 @@ class MemoryParams:
         A coasting mover whose predicted core is in the blind zone, with no beam through the
         core returning from beyond it, is kept this long unseen [s] instead of
         ``track_timeout``, whatever its covariance; 0 turns this off (module docstring).
+    round_outlines : bool
+        Remember the whole outline of an obstacle measured as a circle in this scan and static
+        for ``background_age``, not only its cells seen, except where a beam proves a cell free
+        (module docstring).
     """
 
     static_timeout: float = 10.0
@@ -118,6 +135,7 @@ class MemoryParams:
     track_max_std: float = 0.5
     background_age: float = 1.0
     blind_track_timeout: float = 20.0
+    round_outlines: bool = False
 
 
 def trust_value(trust):

@@ -292,11 +292,17 @@ class PerceptionPipeline:
         velocities = np.zeros((len(occupancy.cells), 2))
         track_ids = np.full(len(occupancy.cells), -1, dtype=np.int32)
         tracks = []
-        for members, track in zip(clusters.members, assigned):
+        round_static = []       # circle measurements of confirmed static tracks
+        for members, track, measurement in zip(clusters.members, assigned, measurements):
             if track is None or not track.confirmed(p.tracker.confirm_hits):
                 continue
             estimate = self.tracker.estimate(track)
             tracks.append(estimate)
+            # Static for background_age, as a cell becomes background: a mover is reported
+            # static until its velocity test has evidence, and its outline would stay behind.
+            if (measurement.round and not track.moving and self.memory is not None
+                    and track.static_time >= p.memory.background_age - 1e-9):
+                round_static.append(measurement)
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
         memory, counts = None, (0, 0, 0)
@@ -304,7 +310,7 @@ class PerceptionPipeline:
             free_space = FreeSpace(ranges, angles, sensor_pose(pose, p.scan_offset), range_min,
                                    range_max)
             memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
-                                            track_ids, tracks)
+                                            track_ids, tracks, round_static)
         status = PerceptionStatus(bool(reasons), tuple(reasons), len(endpoints.points),
                                   endpoints.dropped, len(clusters.members),
                                   len(clusters.skipped), len(tracks), *counts)
@@ -315,13 +321,50 @@ class PerceptionPipeline:
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
 
-    def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks):
+    def _round_outlines(self, geometry, free_space, circles, seen):
+        """Outline cells of fitted ``circles`` not in ``seen`` nor proven free, and their points.
+
+        Returns the sorted cells (N,) and, per cell, the nearest point of its circle (N, 2) [m]:
+        on the fitted rim, not at the cell centre (up to half a cell diagonal off it), so that
+        the barrier sees the surface where the fit puts it.
+        """
+        if not self.params.memory.round_outlines or not circles:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+        cells, points = [], []
+        for measurement in circles:
+            centre = np.array([measurement.ellipse.cx, measurement.ellipse.cy])
+            radius = measurement.rim_radius
+            ring = ellipse_cells(geometry, centre, radius, radius, 0.0)
+            offsets = geometry.centres(ring) - centre
+            cells.append(ring)
+            points.append(centre + radius * offsets / np.hypot(*offsets.T)[:, None])
+        cells, first = np.unique(np.concatenate(cells), return_index=True)
+        points = np.concatenate(points)[first]
+        keep = ~np.isin(cells, seen)
+        cells, points = cells[keep], points[keep]
+        half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
+        keep = ~free_space.visible_free(geometry.centres(cells), half)
+        return cells[keep], points[keep]
+
+    def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks,
+                  round_static):
         """Update the memory and merge it with this scan: ``(MemoryOutput, status counts)``."""
         geometry = occupancy.geometry
         moving = np.any(velocities != 0.0, axis=1)
-        remembered = self.memory.update(geometry, occupancy.cells[~moving], occupancy.cells,
-                                        free_space, pose, stamp,
-                                        self._cell_points(occupancy)[~moving])
+        static_cells = occupancy.cells[~moving]
+        static_points = self._cell_points(occupancy)[~moving]
+        outline, outline_points = self._round_outlines(geometry, free_space, round_static,
+                                                       occupancy.cells)
+        seen_cells = occupancy.cells
+        if len(outline):
+            # Stored as if seen (memory module docstring), published as remembered with trust 1.
+            static_cells = np.concatenate([static_cells, outline])
+            order = np.argsort(static_cells, kind='stable')
+            static_cells = static_cells[order]
+            static_points = np.concatenate([static_points, outline_points])[order]
+            seen_cells = np.union1d(seen_cells, outline)
+        remembered = self.memory.update(geometry, static_cells, seen_cells, free_space, pose,
+                                        stamp, static_points)
         # Coasting tracks coast only while hidden (memory module docstring): dropped when the
         # core of their predicted ellipse is visible and free, or after max_misses when the
         # beams through it end on it (seen, but merged into another cluster). With
@@ -357,9 +400,13 @@ class PerceptionPipeline:
             tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])
             coasting = [track for track, drop in zip(coasting, gone) if not drop]
         # What is seen or remembered: a coasting mover's outline takes only the other cells.
-        occupied = (np.union1d(occupancy.cells, remembered.cells)
+        occupied = (np.union1d(seen_cells, remembered.cells)
                     if any(track.moving for track in coasting) else None)
-        ring_cells, ring_velocities, ring_ids, ring_values = [], [], [], []
+        # The outline cells inferred in this scan first, then the rings of coasting movers.
+        ring_cells = [outline]
+        ring_velocities = [np.zeros((len(outline), 2))]
+        ring_ids = [np.full(len(outline), -1, dtype=np.int32)]
+        ring_values = [np.full(len(outline), trust_value(1.0), dtype=np.uint8)]
         estimates = []
         for track in coasting:
             estimate = tracker.estimate(track)
@@ -386,8 +433,8 @@ class PerceptionPipeline:
                                  *ring_values]).astype(np.uint8)[order]
         grid = np.zeros(geometry.width * geometry.height, dtype=np.uint8)
         grid[flat] = values
-        points = np.concatenate([self._cell_points(occupancy), remembered.points,
-                                 *[geometry.centres(cells) for cells in ring_cells]])[order]
+        points = np.concatenate([self._cell_points(occupancy), remembered.points, outline_points,
+                                 *[geometry.centres(cells) for cells in ring_cells[1:]]])[order]
         output = MemoryOutput(grid.reshape(geometry.height, geometry.width),
                               geometry.centres(flat), points.reshape(-1, 2), cell_velocities,
                               cell_ids, values, tracks + estimates)

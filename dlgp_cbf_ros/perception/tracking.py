@@ -164,6 +164,7 @@ class Track:
         self.time = 0.0             # [s] since the first measurement
         self.unseen_time = 0.0      # [s] since the last measurement
         self.moving = False         # velocity significant at the last measurement
+        self.static_time = 0.0      # [s] since it was last found moving (or first measured)
         # Set by the caller while the track coasts (set_hidden): its predicted core is in the
         # sensor's blind zone and no beam refutes it (TrackerParams.blind_coast_time).
         self.hidden = False
@@ -184,6 +185,7 @@ class Track:
             self.filter.predict(dt)
         self.time += dt
         self.unseen_time += dt
+        self.static_time += dt
 
     def set_hidden(self, hidden):
         """Mark the coasting track as hidden in the blind zone, or not (``blind_coast_time``).
@@ -219,6 +221,7 @@ class Track:
             self.window.popleft()
         if significance <= 0.0:
             self.moving = True
+            self.static_time = 0.0
             return
         kalman = self.filter
         velocity = kalman.velocity
@@ -228,6 +231,8 @@ class Track:
             times, centres, noises = (np.array(column) for column in zip(*self.window))
             moving = window_velocity_significance(times, centres, noises) >= significance
         self.moving = bool(moving)
+        if self.moving:
+            self.static_time = 0.0
 
 
 class Tracker:
