@@ -62,6 +62,8 @@ class EpisodeRecorder(Node):
         self.method = method
         self.progress = progress
         self.rows = []
+        # Statuses that came before the state of their step (between processes): stamp -> values.
+        self._early_statuses = {}
         self.episode = 'running'
         self.episode_time = None
         self.state_wall_times = []
@@ -97,6 +99,14 @@ class EpisodeRecorder(Node):
                     'deviation': None, 'status': None, 'step_compute_ms': None})
         self.lockstep_timeouts = int(_number(values.get('lockstep_timeouts')) or 0)
         self.rows.append(row)
+        if row['time'] is not None:
+            early = [stamp for stamp in self._early_statuses
+                     if abs(stamp - row['time']) < STAMP_TOLERANCE_S]
+            for stamp in early:
+                self._fill_status(row, self._early_statuses.pop(stamp))
+            # What is older than this row can no longer find one (the steps come in order).
+            for stamp in [stamp for stamp in self._early_statuses if stamp < row['time']]:
+                del self._early_statuses[stamp]
         self.state_wall_times.append(time.monotonic())
         if self.progress and row['time'] is not None and row['time'] >= self._next_progress:
             self._next_progress = row['time'] + PROGRESS_PERIOD_S
@@ -129,9 +139,25 @@ class EpisodeRecorder(Node):
 
     def _on_status(self, msg):
         values = read_status(msg)
-        row = self._status_row(_number(values.get('stamp')))
-        if row is None:
+        stamp = _number(values.get('stamp'))
+        if self._is_next_step(stamp) and len(self._early_statuses) < STATUS_ROW_SEARCH:
+            # ... or before the state of step k: it waits for that row.
+            self._early_statuses[stamp] = values
             return
+        row = self._status_row(stamp)
+        if row is not None:
+            self._fill_status(row, values)
+
+    def _is_next_step(self, stamp):
+        """Whether ``stamp`` [s] is that of the step after the newest row (one step period on)."""
+        times = [row['time'] for row in self.rows[-2:]]
+        if stamp is None or len(times) < 2 or None in times:
+            return False
+        newest, period = times[1], times[1] - times[0]
+        return newest + STAMP_TOLERANCE_S < stamp <= newest + period + STAMP_TOLERANCE_S
+
+    @staticmethod
+    def _fill_status(row, values):
         for source, target in STATUS_FIELDS.items():
             row[target] = _number(values.get(source))
         row['status'] = values.get('status')

@@ -45,3 +45,11 @@ def test_a_status_without_a_stamp_or_of_no_recent_row_fills_the_newest_row(ros_c
     messages = [('state', state(0.0)), ('state', state(0.1)), ('status', status(0.5)),
                 ('state', state(0.2)), ('status', status(0.2, stamp=7.0))]
     assert recorded_h(messages, ros_context) == [None, 0.5, 0.2]
+
+
+def test_a_status_that_comes_before_the_state_of_its_step_waits_for_its_row(ros_context):
+    # Between processes: the status of step 2 overtook the state of step 2.
+    messages = [('state', state(0.0)), ('state', state(0.1)), ('status', status(0.5, stamp=0.0)),
+                ('status', status(0.4, stamp=0.1)), ('status', status(0.6, stamp=0.2)),
+                ('state', state(0.2))]
+    assert recorded_h(messages, ros_context) == [0.5, 0.4, 0.6]
