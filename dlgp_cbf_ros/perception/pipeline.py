@@ -300,7 +300,8 @@ class PerceptionPipeline:
             tracks.append(estimate)
             # Static for background_age, as a cell becomes background: a mover is reported
             # static until its velocity test has evidence, and its outline would stay behind.
-            if (measurement.round and not track.moving and self.memory is not None
+            if (self.memory is not None and p.memory.round_outlines and measurement.round
+                    and not track.moving
                     and track.static_time >= p.memory.background_age - 1e-9):
                 round_static.append(measurement)
             velocities[members] = (estimate.vx, estimate.vy)
@@ -324,26 +325,31 @@ class PerceptionPipeline:
     def _round_outlines(self, geometry, free_space, circles, seen):
         """Outline cells of fitted ``circles`` not in ``seen`` nor proven free, and their points.
 
+        ``circles`` are the measurements the caller selected (empty with ``round_outlines``
+        off).
+
         Returns the sorted cells (N,) and, per cell, the nearest point of its circle (N, 2) [m]:
         on the fitted rim, not at the cell centre (up to half a cell diagonal off it), so that
         the barrier sees the surface where the fit puts it.
         """
-        if not self.params.memory.round_outlines or not circles:
+        if not circles:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        cells, points = [], []
+        cells, centres, points = [], [], []
         for measurement in circles:
             centre = np.array([measurement.ellipse.cx, measurement.ellipse.cy])
             radius = measurement.rim_radius
             ring = ellipse_cells(geometry, centre, radius, radius, 0.0)
-            offsets = geometry.centres(ring) - centre
+            ring_centres = geometry.centres(ring)
+            offsets = ring_centres - centre
             cells.append(ring)
+            centres.append(ring_centres)
             points.append(centre + radius * offsets / np.hypot(*offsets.T)[:, None])
         cells, first = np.unique(np.concatenate(cells), return_index=True)
-        points = np.concatenate(points)[first]
         keep = ~np.isin(cells, seen)
-        cells, points = cells[keep], points[keep]
+        cells = cells[keep]
+        centres, points = np.concatenate(centres)[first][keep], np.concatenate(points)[first][keep]
         half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
-        keep = ~free_space.visible_free(geometry.centres(cells), half)
+        keep = ~free_space.visible_free(centres, half)
         return cells[keep], points[keep]
 
     def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks,
