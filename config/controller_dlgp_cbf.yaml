@@ -41,3 +41,5 @@ controller_node:
     stall_window: 3.0
     stall_progress_ratio: 0.1
     stall_min_nominal_speed: 0.02
+    # The paper's go-to-goal only reports a stall (docs/controller.md, Stall escape).
+    stall_escape: false

@@ -57,3 +57,9 @@ controller_node:
     stall_window: 3.0
     stall_progress_ratio: 0.1
     stall_min_nominal_speed: 0.02
+    # Boundary following out of a go-to-goal deadlock at a static obstacle (docs/controller.md,
+    # Stall escape). Off: it reaches the goal in the paper world and past thin walls, and
+    # success 270 -> 277 of 325 worlds (p = 0.016), but walls and traps 13 -> 45 of 100 at the
+    # cost of at-fault collisions 2 -> 10 (p = 0.008), driving into trap walls that the 0.9 m
+    # blind zone hid (docs/experiment_and_campaigns.md, Stall escape).
+    stall_escape: false

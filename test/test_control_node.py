@@ -411,7 +411,8 @@ def test_no_path_stops_the_robot_and_says_so_on_status_and_diagnostics(harness_f
 
 def test_filter_mode_reports_a_stall_and_leaves_the_command_to_the_filter(
         harness_factory, spin):
-    harness = harness_factory(mode='filter', stall_window=1.0)
+    # stall_escape applies behind the go-to-goal only: the filter invents no motion.
+    harness = harness_factory(mode='filter', stall_window=1.0, stall_escape=True)
     harness.send_cmd_in(spin, 0.2)
     # Forward motion of the leading point is forbidden: the filter holds the robot.
     blocked = {'h': 0.0, 'grad': [-1.0, 0.0], 'dh_dt': 0.0}
@@ -426,6 +427,27 @@ def test_filter_mode_reports_a_stall_and_leaves_the_command_to_the_filter(
     commands = np.array([(c.twist.linear.x, c.twist.angular.z) for c in harness.commands])
     assert np.max(np.abs(commands)) < 1e-9
     assert harness.node.counters['stalls'] == 1
+    assert harness.node.escape is None and harness.node.counters['escapes'] == 0
+
+
+def test_goal_mode_stall_escape_follows_the_blocking_row_and_counts_the_escape(
+        harness_factory, spin):
+    harness = harness_factory(goal=[5.0, 0.0], stall_window=1.0, stall_escape=True)
+    # The obstacle dead ahead holds the robot: the stall hands the nominal to the escape.
+    blocked = {'h': 0.0, 'grad': [-1.0, 0.0], 'dh_dt': 0.0}
+    for k in range(15):
+        harness.publish_pair(100.0 + 0.1 * k, [0.0, 0.0, 0.0], blocked)
+        harness.wait_commands(spin, k + 1)
+    statuses = [read_status(s) for s in harness.statuses]
+    assert [s['stalled'] for s in statuses[:11]] == ['False'] * 10 + ['True']
+    escaping = statuses[11:]
+    assert escaping[0]['reason'].startswith('stall: escaping counter-clockwise')
+    assert all(s['stalled'] == 'False' and 'escaping' in s['reason'] for s in escaping)
+    # The nominal is the row's tangent at the go-to-goal speed, and the QP lets it turn.
+    assert float(escaping[-1]['u_nom_x']) == pytest.approx(0.0, abs=1e-9)
+    assert float(escaping[-1]['u_nom_y']) < 0.0
+    assert harness.commands[-1].twist.angular.z < 0.0
+    assert harness.node.counters['escapes'] == 1
 
 
 @pytest.mark.parametrize('speed', [0.0, 0.5])

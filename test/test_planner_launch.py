@@ -123,3 +123,19 @@ def test_planner_passes_a_thin_wall_and_the_lockstep_run_repeats_exactly(tmp_pat
     def without_compute_time(rows):
         return [row.split(',')[:compute] + row.split(',')[compute + 1:] for row in rows]
     assert without_compute_time(trajectories[0]) == without_compute_time(trajectories[1])
+
+
+@pytest.mark.parametrize('escape', [False, True])
+def test_go_to_goal_stops_at_a_thin_wall_unless_the_stall_escape_leads_it_round(
+        tmp_path, escape):
+    world = tmp_path / 'thin_wall.yaml'
+    world.write_text(THIN_WALL)
+    params = tmp_path / 'escape.yaml'
+    params.write_text('controller_node:\n  ros__parameters:\n'
+                      f'    stall_escape: {str(escape).lower()}\n')
+    result = launch('--world', str(world), '--method', 'dlgp_cbf_plus', '--params', str(params),
+                    '--out', str(tmp_path / 'run'), '--quiet', '--no-figures')
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    metrics = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert not metrics['collided'], metrics
+    assert metrics['reached_goal'] == escape, metrics

@@ -15,7 +15,9 @@ MPC-DCBF the planned path replaces the straight reference. The planner replans e
 ``planner_period`` of message time; in exact sync the step that replans waits for the map of its
 own stamp, so lockstep runs stay deterministic. CBF methods report a stall (the nominal asks for
 motion, the filter lets none through, :mod:`dlgp_cbf_ros.control.stall`) without changing the
-command.
+command; with ``stall_escape`` (goal mode, go-to-goal nominal) a stall at a static obstacle
+hands the nominal to boundary following until the robot is closer to the goal
+(:mod:`dlgp_cbf_ros.control.escape`).
 
 Every input is validated (:func:`constraint_from_cloud`, :func:`tracks_from_cloud`,
 :func:`map_from_message`, :func:`dlgp_cbf_ros.nodes.input_checks.odometry_pose`) and every drop is
@@ -38,6 +40,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import PointCloud2
 
 from dlgp_cbf_ros.control.cbf_qp import CBFQP, FALLBACK, RELAXED, RobotLimits
+from dlgp_cbf_ros.control.escape import BoundaryEscape
 from dlgp_cbf_ros.control.latency import rows_at_effect, SentCommand
 from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_unicycle,
                                                 leading_point)
@@ -174,6 +177,16 @@ PARAMETERS = (
               'this fraction of what the nominal asked for over the window', 0.0, 1.0),
     ParamSpec('stall_min_nominal_speed', 0.02, 'the nominal asks for motion when its mean '
               'speed over the window is at least this', 0.001, 5.0, unit='m/s'),
+    ParamSpec('stall_escape', False, 'CBF methods behind the go-to-goal nominal in goal mode '
+              '(ignored otherwise): a stall whose nearest barrier row is static hands the '
+              'nominal to boundary following along that row until the leading point is '
+              'escape_leave_distance closer to the goal (control/escape.py); false: the stall '
+              "is only reported, as with the paper's go-to-goal"),
+    ParamSpec('escape_leave_distance', 0.2, 'stall_escape: an escape is done this much closer '
+              'to the goal than where it began; also the least progress between the starts of '
+              'two escapes', 0.01, 10.0, unit='m'),
+    ParamSpec('escape_side_length', 6.0, 'stall_escape: longest path of the leading point '
+              'along one side before the other is tried (once)', 0.1, 1000.0, unit='m'),
 )
 
 DESCRIPTION = __doc__.strip().splitlines()[0]
@@ -301,10 +314,15 @@ class ControllerNode(ManagedNode):
                                    and p.planner_mover_speed > 0.0)
         self.stall = None if self.is_mpc else StallDetector(
             p.stall_window, p.stall_progress_ratio, p.stall_min_nominal_speed)
+        # Only behind the go-to-goal: in filter mode the filter invents no motion, the planner
+        # plans its own way round, and MPC-DCBF has no stall test.
+        self.escape = (BoundaryEscape(p.escape_leave_distance, p.escape_side_length)
+                       if p.stall_escape and not self.is_mpc and p.mode == 'goal'
+                       and p.nominal == 'goal' else None)
         self.last_stop_reason = ''
         self.counters = dict.fromkeys(('commands', 'relaxed', 'fallback', 'stopped',
                                        'rejected', 'unmatched', 'replans', 'no_path',
-                                       'stalls', 'unsafe_commands'), 0)
+                                       'stalls', 'escapes', 'unsafe_commands'), 0)
         self.last_level = DiagnosticStatus.OK
         self.last_message = 'waiting for inputs'
 
@@ -389,6 +407,8 @@ class ControllerNode(ManagedNode):
             self.planner.reset()
         if self.stall is not None:
             self.stall.reset()
+        if self.escape is not None:
+            self.escape.reset()
         if self.is_mpc:
             self.mpc.reset()
 
@@ -730,6 +750,14 @@ class ControllerNode(ManagedNode):
                 nominal = self.nominal.command(point, self.goal)
             u_nom = nominal.u
             reason_prefix = 'goal reached; ' if nominal.reached else ''
+            if self.escape is not None and not nominal.reached:
+                escape = self.escape.update(point, self.goal, u_nom, barrier, self.stalled)
+                if escape.restarted:
+                    # A stall reported from now on is one of the escape (control/escape.py).
+                    self.stall.reset()
+                    self.counters['escapes'] += 1
+                u_nom = escape.u
+                reason_prefix = f'{escape.reason}; ' if escape.reason else ''
         certify = (self.qp.certify_slow_down
                    if p.mode == 'filter' and p.filter_policy == 'slow_down' else self.qp.certify)
         u_safe, status = certify(pose, u_nom, barrier, self.command_bounds(stamp),
