@@ -33,6 +33,7 @@ onto the path of the last), or the nearest row's when none is static, because a 
 visible part changes shape can be reported moving for a while (docs/limitations.md): giving
 up there stopped the escape beside a thin wall. The measurements of each version are in
 docs/experiment_and_campaigns.md, "Stall escape".
+
 A new escape starts only from a stall ``leave_distance`` closer to the goal than where the last
 escape began, so the escapes of one approach begin at strictly decreasing distances and the
 robot never cycles between a deadlock and an escape: a stall that no escape can leave is
@@ -75,6 +76,11 @@ class EscapeStep:
     active: bool
     restarted: bool
     reason: str
+
+
+def counterclockwise_tangent(normal):
+    """Return ``normal`` (2,) turned by +90 degrees: counter-clockwise around its obstacle."""
+    return np.array([-normal[1], normal[0]])
 
 
 def blocking_normal(constraints, static_nearest=False):
@@ -167,14 +173,15 @@ class BoundaryEscape:
             self.side_travel += float(np.hypot(*(point - self.last_point)))
         self.last_point = point
         if self.side is None:
-            if not stalled or normal is None or not self._may_start(distance):
+            may_start = self.start_distance is None or self._progressed(distance)
+            if not stalled or normal is None or not may_start:
                 return EscapeStep(u_goal, False, False, '')
             self.start_distance = distance
             self.sides_tried = ()
-            counterclockwise = np.array([-normal[1], normal[0]])
-            side = COUNTERCLOCKWISE if counterclockwise @ u_goal >= 0.0 else CLOCKWISE
+            leaning = counterclockwise_tangent(normal) @ u_goal
+            side = COUNTERCLOCKWISE if leaning >= 0.0 else CLOCKWISE
             return self._follow(side, normal, u_goal, 'stall: escaping')
-        if distance <= self.start_distance - self.leave_distance:
+        if self._progressed(distance):
             self.side = None
             return EscapeStep(u_goal, False, False, 'escape done: back to the goal')
         if normal is None:
@@ -187,10 +194,9 @@ class BoundaryEscape:
             return self._follow(-self.side, normal, u_goal, 'escape side failed: escaping')
         return self._command(normal, u_goal, False, self._describe('escaping'))
 
-    def _may_start(self, distance):
-        """Whether a stall at ``distance`` from the goal [m] may start an escape."""
-        return (self.start_distance is None
-                or distance <= self.start_distance - self.leave_distance)
+    def _progressed(self, distance):
+        """Whether ``distance`` to the goal [m] is leave_distance below the last start's."""
+        return distance <= self.start_distance - self.leave_distance
 
     def _follow(self, side, normal, u_goal, what):
         """Start following ``side`` from here."""
@@ -200,7 +206,7 @@ class BoundaryEscape:
         return self._command(normal, u_goal, True, self._describe(what))
 
     def _command(self, normal, u_goal, restarted, reason):
-        tangent = self.side * np.array([-normal[1], normal[0]])
+        tangent = self.side * counterclockwise_tangent(normal)
         return EscapeStep(float(np.hypot(*u_goal)) * tangent, True, restarted, reason)
 
     def _describe(self, what):
