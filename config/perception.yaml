@@ -51,5 +51,11 @@ perception_node:
     # Remember the whole outline of static circles (docs/perception.md, Round outlines): success
     # 270 -> 280 of 325 with DLGP-CBF+, at fault 20 -> 21; not measured with the other methods.
     memory_round_outlines: false
+    # Report a hidden mover's whole lane, not only its prediction (docs/perception.md, Hidden
+    # lanes).
+    memory_hidden_lanes: false
+    footprint_radius: 0.124   # Burger; the launcher sets the world's robot model
+    # A hidden mover's track takes no measurement of background cells (docs/perception.md).
+    memory_hidden_skip_background: false
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

@@ -1,5 +1,6 @@
 """Obstacle memory: blind zone, free-space clearing, decay bounds, coasting tracks."""
 
+from dataclasses import dataclass
 import math
 
 import numpy as np
@@ -347,6 +348,8 @@ def test_bad_memory_bounds_and_bad_scans_raise_clear_errors():
         ObstacleMemory(MemoryParams(static_timeout=0.0))
     with pytest.raises(ValueError, match='track_max_std'):
         PerceptionPipeline(PerceptionParams(memory=MemoryParams(track_max_std=-1.0)))
+    with pytest.raises(ValueError, match='footprint_radius'):
+        PerceptionPipeline(PerceptionParams(memory=MemoryParams(footprint_radius=math.nan)))
     pipeline = PerceptionPipeline()
     with pytest.raises(ValueError, match='ranges'):
         pipeline.process(np.ones(5), beam_angles(), (0.0, 0.0, 0.0), 1.0, 0.9, RANGE_MAX)
@@ -463,3 +466,80 @@ def test_round_outline_cells_a_beam_passes_through_are_not_remembered():
     assert len(far_side) >= 1 and len(cells_near(result.cell_centres, (2.3, 0.0), 0.08)) == 0
     free = FreeSpace(ranges, beam_angles(), pose, VLP16_RANGE_MIN, RANGE_MAX)
     assert not np.any(free.visible_free(centres, np.full(len(centres), 0.1 / math.sqrt(2.0))))
+
+
+@dataclass(frozen=True)
+class StoppingCircle(Circle):
+    """A Circle that stops at ``stop_time`` [s] and stays."""
+
+    stop_time: float = math.inf
+
+    def centre(self, t):
+        return super().centre(min(t, self.stop_time))
+
+
+# A mover walks past a stopped robot 0.55 m to its side and stops beside it, inside the 0.9 m
+# blind zone (at x = 0.2 m from 7.67 s on); its constant-velocity prediction walks on, leaves
+# the blind zone and is refuted by the returns from a long far wall.
+STOPPER = StoppingCircle((2.5, 0.55), 0.2, (-0.3, 0.0), stop_time=2.3 / 0.3)
+LONG_FAR_WALL = Wall((-30.0, 3.0), (30.0, 3.0))
+
+
+def stop_beside_robot(params, vanish_at=None):
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0),
+               [LONG_FAR_WALL] + ([STOPPER] if vanish_at is None or k * PERIOD < vanish_at
+                                  else []))
+              for k in range(150)]
+    return [(t, result.memory) for t, _, result in run(scenes, params)]
+
+
+def test_hidden_lanes_keep_a_mover_that_stopped_in_the_blind_zone_where_it_stopped():
+    plain = stop_beside_robot(PerceptionParams())
+    lanes = stop_beside_robot(PerceptionParams(memory=MemoryParams(hidden_lanes=True)))
+    stopped_at = STOPPER.centre(math.inf)
+    for t, memory in plain[-20:]:     # 13 s on: the prediction is 1.6 m past the mover
+        assert len(cells_near(memory.cell_centres, stopped_at, 0.3)) == 0
+    for t, memory in lanes[-20:]:
+        near = np.hypot(*(memory.cell_centres - stopped_at).T) <= 0.3
+        assert np.count_nonzero(near) >= 8
+        # Each lane cell moves along the lane (x) at the mover's last speed, towards the robot.
+        velocity = memory.cell_velocities[near]
+        assert np.all(np.abs(velocity[:, 1]) < 0.03)
+        assert np.all(np.abs(np.abs(velocity[:, 0]) - 0.3) < 0.1)
+        x = memory.cell_centres[near, 0]
+        clear = np.abs(x) > 0.25      # a hypothesis's outline spans 0.2 m either side of it
+        assert np.all(np.sign(velocity[clear, 0]) == -np.sign(x[clear]))
+        # tracked_obstacles reports it at its hypothesis nearest the robot, not at the
+        # refuted prediction.
+        (hidden,) = [track for track in memory.tracks if track.unseen_time > 0.0]
+        assert math.hypot(hidden.x - stopped_at[0], hidden.y - stopped_at[1]) < 0.3
+
+
+def test_a_hidden_lane_refuted_everywhere_by_the_scan_is_dropped():
+    vanish_at = 10.0      # the mover is gone 2.3 s after it stopped
+    lanes = stop_beside_robot(PerceptionParams(memory=MemoryParams(hidden_lanes=True)),
+                              vanish_at)
+    assert any(np.any(memory.cell_track_ids >= 0) for t, memory in lanes if t < vanish_at)
+    for t, memory in lanes:
+        if t >= vanish_at + PERIOD - 1e-9:
+            assert not np.any(memory.cell_track_ids >= 0)
+            assert len(memory.tracks) == 0 or all(track.unseen_time == 0.0
+                                                  for track in memory.tracks)
+
+
+def test_a_hidden_lane_ends_where_the_mover_would_run_into_the_robot():
+    # A mover comes head-on and stops 0.5 m in front of the robot; its prediction runs on
+    # through the robot. The lane holds only the hypotheses the mover reaches without touching
+    # the robot: none on it, none behind it.
+    stopper = StoppingCircle((2.5, 0.0), 0.2, (-0.3, 0.0), stop_time=2.0 / 0.3)
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [LONG_FAR_WALL, stopper]) for k in range(110)]
+    results = list(run(scenes, PerceptionParams(memory=MemoryParams(hidden_lanes=True))))
+    behind = 0
+    for t, _, result in results[-20:]:
+        memory = result.memory
+        lane = memory.cell_centres[memory.cell_track_ids >= 0]
+        assert len(cells_near(lane, stopper.centre(t), 0.3)) >= 8
+        behind += np.count_nonzero(lane[:, 0] < -0.1)
+        # Nor on the robot: no hypothesis overlaps its footprint (to within a cell).
+        assert np.all(np.hypot(*lane.T) > MemoryParams().footprint_radius - 0.08)
+    assert behind == 0

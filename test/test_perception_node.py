@@ -196,3 +196,14 @@ def test_memory_off_publishes_this_scan_only(executor, make_node, spin):
     assert harness.received['tracks'][-1].width == 0
     for grid, memory in zip(harness.received['grid'], harness.received['memory']):
         assert grid.data == memory.data
+
+
+def test_hidden_mover_parameters_reach_the_memory():
+    from types import SimpleNamespace
+    from dlgp_cbf_ros.nodes.perception_node import PARAMETERS, pipeline_params
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    values.update(memory_hidden_lanes=True, memory_hidden_skip_background=True,
+                  footprint_radius=0.3)
+    memory = pipeline_params(SimpleNamespace(**values)).memory
+    assert memory.hidden_lanes and memory.hidden_skip_background
+    assert memory.footprint_radius == 0.3

@@ -253,3 +253,23 @@ def test_filter_test_alone_reports_a_slow_mover_static_for_many_scans():
     # 0.15 m/s sits at the significance threshold: what the window test fixes.
     speeds = slow_mover_reports(0.15, PerceptionParams(tracker=TrackerParams(velocity_window=0.0)))
     assert np.mean(speeds == 0.0) > 0.3
+
+
+def test_a_hidden_track_does_not_take_a_background_measurement():
+    # A confirmed mover hidden in the blind zone, and a measurement of a long-static obstacle
+    # 0.1 m from its prediction: inside the gate, taken without the background rule, refused
+    # with it (a new track starts instead), while a foreground one is still taken.
+    def tracker_with_hidden_mover():
+        tracker = Tracker(TrackerParams(coast_time=5.0, blind_coast_time=20.0))
+        for k in range(10):
+            tracker.step([measurement(0.2, 0.2, 0.0, (0.3 * 0.1 * k, 0.0))],
+                         None if k == 0 else 0.1)
+        (track,) = tracker.tracks
+        tracker.step([], 0.1)
+        track.set_hidden(True)
+        return tracker, track
+    nearby = measurement(0.2, 0.2, 0.0, (0.3 * 1.1 + 0.1, 0.0))
+    for background, taken in ((None, True), ([True], False), ([False], True)):
+        tracker, track = tracker_with_hidden_mover()
+        (assigned,) = tracker.step([nearby], 0.1, background)
+        assert (assigned is track) == taken

@@ -62,7 +62,7 @@ def run_overrides(args, world, stamped=(False, False)):
                      # A lockstep timeout would change the episode: the launcher's stall
                      # timeout, shorter, ends a stalled run before the simulator gives up.
                      'lockstep_timeout': 2.0 * args.stall_timeout},
-        'perception_node': {},
+        'perception_node': {'footprint_radius': float(MODELS[world.robot.model].footprint_radius)},
         'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf',
                          'footprint_radius': float(MODELS[world.robot.model].footprint_radius),
                          'stop_deceleration': float(preset['max_linear_accel'])},

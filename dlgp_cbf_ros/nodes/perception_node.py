@@ -134,6 +134,16 @@ PARAMETERS = (
               'measured as a circle, not only the cells seen (the side the robot passes is '
               'seen at a grazing angle, if at all), except cells a beam of the scan proves '
               'free'),
+    ParamSpec('memory_hidden_lanes', False, 'a mover hidden in the blind zone may be anywhere '
+              'on its line of travel within its speed x unseen time of where it was last '
+              'measured, either way (it may stop or turn back), except where the scan refutes '
+              'it: report all of it, not only the constant-velocity prediction'),
+    ParamSpec('footprint_radius', 0.124, 'robot footprint radius about the LiDAR '
+              '(memory_hidden_lanes: lane hypotheses overlapping the robot are dropped; the '
+              "launcher sets the world's robot model)", 0.01, 5.0, unit='m'),
+    ParamSpec('memory_hidden_skip_background', False, 'a track hidden in the blind zone is not '
+              'associated with a measurement of background cells (a hidden mover does not '
+              'reappear as a long-static obstacle; needs memory_background_age > 0)'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -197,7 +207,10 @@ def pipeline_params(values):
                               track_max_std=values.memory_track_max_std,
                               background_age=values.memory_background_age,
                               blind_track_timeout=values.memory_blind_track_timeout,
-                              round_outlines=values.memory_round_outlines)
+                              round_outlines=values.memory_round_outlines,
+                              hidden_lanes=values.memory_hidden_lanes,
+                              footprint_radius=values.footprint_radius,
+                              hidden_skip_background=values.memory_hidden_skip_background)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

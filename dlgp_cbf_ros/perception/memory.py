@@ -58,6 +58,25 @@ marked the robot's surroundings, where the mover was, free (measured in ``clutte
 20 s by default: a mover reported moving (0.1 m/s or faster) crosses the 1.8 m of a VLP-16's
 blind zone in at most 18 s beside a stopped robot.
 
+A constant-velocity prediction is wrong as soon as the hidden mover stops, slows or turns back:
+in 8 of the 15 at-fault mover contacts of DLGP-CBF+ in worlds with the 0.9 m (2026-12-22,
+``results/campaign/blind_zone_movers``) the mover reversed while hidden, or just before, and
+the prediction went on the other way while the mover came back beside the robot. With
+``hidden_lanes`` a hidden mover last measured at ``P`` and predicted at ``C`` is taken to be
+anywhere on its lane, the segment from ``P - (C - P)`` to ``C`` (at most its speed, either way
+along its line of travel), except where this scan refutes it (the core test above, per
+hypothesis), where its outline would overlap the robot's footprint (``footprint_radius``:
+impossible short of a collision) and beyond (it cannot pass through the robot). The track
+stays hidden while any hypothesis is left, even once ``C`` is refuted; its cells are the
+outlines of all of them, each moving at its speed along the lane towards the sensor (the worse
+of the two directions for the barrier's dh/dt), and ``tracked_obstacles`` reports it at the
+hypothesis nearest the sensor. A turn off the lane is not covered.
+
+In 2 of those 15 contacts a hidden track was taken over by the measurement of a static obstacle
+0.8-1.0 m away. With ``hidden_skip_background`` a hidden track is not associated with a
+measurement of background cells (:mod:`~dlgp_cbf_ros.perception.segmentation`): a hidden mover
+does not reappear as a long-static obstacle.
+
 A LiDAR sees the side of a round obstacle that faces it; the side the robot passes is seen at
 a grazing angle, if at all, before it enters the blind zone, so the memory can lack the very
 cells the robot's flank meets (17 of the 20 at-fault contacts of DLGP-CBF+ in the 325-world
@@ -126,6 +145,17 @@ class MemoryParams:
         Remember the whole outline of an obstacle measured as a circle in this scan and static
         for ``background_age``, not only its cells seen, except where a beam proves a cell free
         (module docstring).
+    hidden_lanes : bool
+        A mover hidden in the blind zone (``blind_track_timeout``) may be anywhere on its lane,
+        the line it was last measured moving along, within its speed times its unseen time of
+        where it was last measured, either way, except where this scan refutes it; all of that
+        is reported, not only its constant-velocity prediction (module docstring).
+    footprint_radius : float
+        Radius of the robot's footprint about the sensor [m] (``hidden_lanes``: a lane
+        hypothesis whose outline would overlap the robot is impossible short of a collision).
+    hidden_skip_background : bool
+        A track hidden in the blind zone is not associated with a measurement of background
+        cells (needs ``background_age`` > 0; module docstring).
     """
 
     static_timeout: float = 10.0
@@ -136,6 +166,9 @@ class MemoryParams:
     background_age: float = 1.0
     blind_track_timeout: float = 20.0
     round_outlines: bool = False
+    hidden_lanes: bool = False
+    footprint_radius: float = 0.124
+    hidden_skip_background: bool = False
 
 
 def trust_value(trust):
@@ -359,7 +392,7 @@ class ObstacleMemory:
             value = getattr(self.params, name)
             if not value > 0.0:
                 raise ValueError(f'memory {name} must be > 0, got {value}')
-        for name in ('background_age', 'blind_track_timeout'):
+        for name in ('background_age', 'blind_track_timeout', 'footprint_radius'):
             value = getattr(self.params, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'memory {name} must be finite and >= 0, got {value}')

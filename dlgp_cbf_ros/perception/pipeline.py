@@ -23,6 +23,11 @@ from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
 
+# Hypotheses on each side of where a hidden mover was last measured (MemoryParams.hidden_lanes):
+# 200 half a 0.1 m cell apart span 10 m, a 0.5 m/s mover's reach over the default 20 s
+# blind_track_timeout; a longer lane has them farther apart.
+MAX_LANE_STEPS = 200
+
 CELL_POINTS = ('mean_return', 'centre')
 
 
@@ -285,7 +290,10 @@ class PerceptionPipeline:
             measurements.append(measure_cluster(occupancy.centres[members],
                                                 endpoints.points[in_cluster],
                                                 endpoints.sensor_xy, p.shape, occluded))
-        assigned = self.tracker.step(measurements, dt)
+        background = None
+        if groups is not None and p.memory.hidden_skip_background:
+            background = [bool(np.any(groups[members])) for members in clusters.members]
+        assigned = self.tracker.step(measurements, dt, background)
         if self.tracker.limit_reached:
             reasons.append(f'track limit {p.tracker.max_tracks} reached: obstacles untracked')
 
@@ -352,6 +360,57 @@ class PerceptionPipeline:
         keep = ~free_space.visible_free(centres, half)
         return cells[keep], points[keep]
 
+    @staticmethod
+    def _lane(free_space, track, half, contact, spacing):
+        """Where a hidden mover may be on its lane, and how fast it may approach the sensor.
+
+        Hypotheses of its centre, ``spacing`` [m] apart (at most ``MAX_LANE_STEPS`` on each
+        side of ``P``), on the segment from ``P - (C - P)`` to ``C`` (``P`` where it was last
+        measured, ``C`` its prediction), kept where this scan does not refute a disc of radius
+        ``half`` [m] about them, and neither nearer to the sensor than ``contact`` [m] (the
+        mover's semi-minor axis plus the robot's footprint radius: it would touch the robot)
+        nor beyond such a point (memory module docstring). Each moves at the track's speed
+        along the lane, the way that approaches the sensor.
+
+        Returns centres (H, 2) [m] and velocities (H, 2) [m/s]; H = 0 when every hypothesis is
+        refuted.
+        """
+        start, end = track.centre_at_update, track.filter.centre
+        offset = end - start
+        length = math.hypot(*offset)
+        steps = min(max(1, math.ceil(length / spacing)), MAX_LANE_STEPS)
+        along = np.linspace(-1.0, 1.0, 2 * steps + 1)
+        centres = start + along[:, None] * offset
+        radius = np.full(len(centres), half)
+        refuted = (free_space.returned_beyond(centres, radius)
+                   | free_space.visible_free(centres, radius))
+        # The mover reaches a hypothesis only along the lane from P, not through the robot.
+        through_robot = np.hypot(*(centres - free_space.sensor_xy).T) < contact
+        ahead = np.cumsum(through_robot[steps:]) == 0
+        behind = np.cumsum(through_robot[steps::-1]) == 0
+        reachable = np.concatenate([behind[:0:-1], ahead])
+        keep = reachable & ~refuted
+        speed = float(np.hypot(*track.filter.velocity))
+        direction = offset / length if length > 0.0 else np.zeros(2)
+        towards = np.sign((free_space.sensor_xy - centres[keep]) @ direction)
+        return centres[keep], speed * towards[:, None] * direction
+
+    @staticmethod
+    def _lane_cells(geometry, estimate, centres, velocities, occupied):
+        """Outline cells (N,) of a hidden mover at its lane hypotheses, and their velocities.
+
+        Cells in ``occupied`` are left out; velocities (N, 2) [m/s] are those of the
+        hypothesis whose outline holds the cell, the first one for a cell on several.
+        """
+        cells = [ellipse_cells(geometry, centre, estimate.a, estimate.b, estimate.theta)
+                 for centre in centres]
+        if not cells:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+        owner = np.repeat(np.arange(len(cells)), [len(c) for c in cells])
+        flat, first = np.unique(np.concatenate(cells), return_index=True)
+        keep = ~np.isin(flat, occupied)
+        return flat[keep], velocities[owner[first[keep]]]
+
     def _remember(self, free_space, pose, stamp, occupancy, velocities, track_ids, tracks,
                   round_static):
         """Update the memory and merge it with this scan: ``(MemoryOutput, status counts)``."""
@@ -380,6 +439,7 @@ class PerceptionPipeline:
         # through it prove nothing beyond it (a real VLP-16 reads them as no return).
         tracker = self.tracker
         coasting = tracker.coasting()
+        lanes = {}      # track id -> (hypothesis centres (H, 2), their velocities (H, 2))
         if coasting:
             shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
             cores = np.array([track.filter.centre for track in coasting])
@@ -389,7 +449,10 @@ class PerceptionPipeline:
             if tracker.params.blind_coast_time > 0.0:
                 distance = np.hypot(*(cores - free_space.sensor_xy).T)
                 moving = np.array([track.moving for track in coasting])
-                candidate = moving & ((distance - half < free_space.range_min)
+                # With hidden lanes a mover whose outline, not only its core, reaches into the
+                # blind zone may be hidden: the beams through its core end on its near side.
+                inner = extent if self.params.memory.hidden_lanes else half
+                candidate = moving & ((distance - inner < free_space.range_min)
                                       | np.array([track.hidden for track in coasting]))
                 refuted[candidate] = free_space.returned_beyond(cores[candidate],
                                                                 half[candidate])
@@ -401,8 +464,19 @@ class PerceptionPipeline:
             misses = np.array([track.misses for track in coasting])
             gone = free | (seen_merged & (misses > tracker.params.max_misses)) | refuted
             if tracker.params.blind_coast_time > 0.0:
-                for track, hidden in zip(coasting, candidate & ~(refuted | free)):
-                    track.set_hidden(bool(hidden))
+                hidden = candidate & ~(refuted | free)
+                if self.params.memory.hidden_lanes:
+                    # A hidden mover is kept while a hypothesis of its lane is left, wherever
+                    # its prediction went (into the robot, out of the blind zone).
+                    for index in np.flatnonzero(candidate):
+                        lanes[coasting[index].id] = self._lane(
+                            free_space, coasting[index], half[index],
+                            shapes[index].b + self.params.memory.footprint_radius,
+                            0.5 * geometry.resolution)
+                        hidden[index] = len(lanes[coasting[index].id][0]) > 0
+                    gone = np.where(candidate, ~hidden, gone)
+                for track, is_hidden in zip(coasting, hidden):
+                    track.set_hidden(bool(is_hidden))
             tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])
             coasting = [track for track, drop in zip(coasting, gone) if not drop]
         # What is seen or remembered: a coasting mover's outline takes only the other cells.
@@ -416,15 +490,28 @@ class PerceptionPipeline:
         estimates = []
         for track in coasting:
             estimate = tracker.estimate(track)
+            lane = lanes.get(track.id)
+            if lane is not None and len(lane[0]):
+                # Reported (tracked_obstacles) at its hypothesis nearest the sensor: its
+                # prediction may be refuted.
+                nearest = np.argmin(np.hypot(*(lane[0] - free_space.sensor_xy).T))
+                estimate = replace(estimate, x=float(lane[0][nearest, 0]),
+                                   y=float(lane[0][nearest, 1]),
+                                   vx=float(lane[1][nearest, 0]), vy=float(lane[1][nearest, 1]))
             estimates.append(estimate)
             if not track.moving:
                 continue    # a static track's cells are remembered as static cells
-            cells = np.setdiff1d(ellipse_cells(geometry, (estimate.x, estimate.y), estimate.a,
-                                               estimate.b, estimate.theta), occupied)
-            occupied = np.union1d(occupied, cells)
             trust = tracker.coast_trust(track)
+            if lane is not None and len(lane[0]):
+                cells, cell_velocities = self._lane_cells(geometry, estimate, *lane, occupied)
+            else:
+                cells = np.setdiff1d(ellipse_cells(geometry, (estimate.x, estimate.y),
+                                                   estimate.a, estimate.b, estimate.theta),
+                                     occupied)
+                cell_velocities = np.tile((estimate.vx, estimate.vy), (len(cells), 1))
+            occupied = np.union1d(occupied, cells)
             ring_cells.append(cells)
-            ring_velocities.append(np.tile((estimate.vx, estimate.vy), (len(cells), 1)))
+            ring_velocities.append(cell_velocities)
             ring_ids.append(np.full(len(cells), estimate.id, dtype=np.int32))
             ring_values.append(np.full(len(cells), trust_value(trust), dtype=np.uint8))
         seen = len(occupancy.cells)

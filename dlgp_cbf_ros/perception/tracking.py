@@ -170,6 +170,7 @@ class Track:
         self.hidden = False
         self.std_at_hiding = 0.0    # [m] centre std when it was last marked hidden
         self.std_at_update = centre_std(self.filter.centre_covariance)
+        self.centre_at_update = self.filter.centre     # [m] estimated centre, last measured
         # (time, centre (2,), noise (2, 2)) of recent circle fits; bounded in count too, for
         # stamps closer together than any sensor's.
         self.window = deque(maxlen=MAX_WINDOW_SAMPLES)
@@ -207,6 +208,7 @@ class Track:
         self.unseen_time = 0.0
         self.hidden = False
         self.std_at_update = centre_std(self.filter.centre_covariance)
+        self.centre_at_update = self.filter.centre
         self._remember(measurement)
 
     def _remember(self, measurement):
@@ -267,7 +269,7 @@ class Tracker:
                 return label
         return None
 
-    def step(self, measurements, dt):
+    def step(self, measurements, dt, background=None):
         """Predict every track by ``dt`` [s], associate, update, create and delete tracks.
 
         Parameters
@@ -276,6 +278,11 @@ class Tracker:
             This frame's obstacles.
         dt : float
             Time since the previous frame [s]; None for the first frame (no prediction).
+        background : sequence of bool, optional
+            Per measurement, whether it is of background cells (held static for a while,
+            :mod:`~dlgp_cbf_ros.perception.segmentation`): a track hidden in the blind zone
+            (:meth:`Track.set_hidden`) is then not associated with it, since a hidden mover
+            does not reappear as a long-static obstacle. None: no such rule.
 
         Returns
         -------
@@ -302,6 +309,9 @@ class Tracker:
             if p.gate_mahalanobis > 0.0:
                 mahalanobis_sq = self._mahalanobis_sq(offsets, measurements)
                 admissible &= mahalanobis_sq <= p.gate_mahalanobis ** 2
+            if background is not None:
+                hidden = np.array([track.hidden for track in self.tracks])
+                admissible &= ~(hidden[:, None] & np.asarray(background, dtype=bool)[None, :])
             # Gated pairs cost more than any admissible set of pairs, so they are chosen only
             # when nothing else is left, and are then rejected below.
             cost = np.where(admissible, distance,
