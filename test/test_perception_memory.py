@@ -499,16 +499,18 @@ def test_hidden_lanes_keep_a_mover_that_stopped_in_the_blind_zone_where_it_stopp
     stopped_at = STOPPER.centre(math.inf)
     for t, memory in plain[-20:]:     # 13 s on: the prediction is 1.6 m past the mover
         assert len(cells_near(memory.cell_centres, stopped_at, 0.3)) == 0
+    # While it walks, hidden, its prediction's outline moves with it, at the track velocity.
+    walking = [memory for t, memory in lanes if 6.5 <= t <= 7.5]
+    for memory in walking:
+        moving = np.any(memory.cell_velocities != 0.0, axis=1)
+        assert np.count_nonzero(moving) >= 8
+        assert np.all(np.abs(memory.cell_velocities[moving] - (-0.3, 0.0)) < 0.1)
     for t, memory in lanes[-20:]:
         near = np.hypot(*(memory.cell_centres - stopped_at).T) <= 0.3
         assert np.count_nonzero(near) >= 8
-        # Each lane cell moves along the lane (x) at the mover's last speed, towards the robot.
-        velocity = memory.cell_velocities[near]
-        assert np.all(np.abs(velocity[:, 1]) < 0.03)
-        assert np.all(np.abs(np.abs(velocity[:, 0]) - 0.3) < 0.1)
-        x = memory.cell_centres[near, 0]
-        clear = np.abs(x) > 0.25      # a hypothesis's outline spans 0.2 m either side of it
-        assert np.all(np.sign(velocity[clear, 0]) == -np.sign(x[clear]))
+        # The hypotheses where it stopped are at rest (its prediction, the one that moves, is
+        # refuted by now).
+        assert not np.any(memory.cell_velocities[near])
         # tracked_obstacles reports it at its hypothesis nearest the robot, not at the
         # refuted prediction.
         (hidden,) = [track for track in memory.tracks if track.unseen_time > 0.0]

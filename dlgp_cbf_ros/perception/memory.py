@@ -68,9 +68,11 @@ along its line of travel), except where this scan refutes it (the core test abov
 hypothesis), where its outline would overlap the robot's footprint (``footprint_radius``:
 impossible short of a collision) and beyond (it cannot pass through the robot). The track
 stays hidden while any hypothesis is left, even once ``C`` is refuted; its cells are the
-outlines of all of them, each moving at its speed along the lane towards the sensor (the worse
-of the two directions for the barrier's dh/dt), and ``tracked_obstacles`` reports it at the
-hypothesis nearest the sensor. A turn off the lane is not covered.
+outlines of all of them, ``C``'s moving at the track's velocity and the others at rest (a
+version that moved every hypothesis towards the sensor along the lane, the worse direction for
+the barrier's dh/dt, had more at-fault contacts with static obstacles), and
+``tracked_obstacles`` reports it at the hypothesis nearest the sensor. A turn off the lane is
+not covered. Off by default: docs/perception.md, "Hidden movers", has the measurements.
 
 In 2 of those 15 contacts a hidden track was taken over by the measurement of a static obstacle
 0.8-1.0 m away. With ``hidden_skip_background`` a hidden track is not associated with a

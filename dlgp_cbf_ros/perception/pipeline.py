@@ -362,45 +362,43 @@ class PerceptionPipeline:
 
     @staticmethod
     def _lane(free_space, track, half, contact, spacing):
-        """Where a hidden mover may be on its lane, and how fast it may approach the sensor.
+        """Where a hidden mover may be on its lane, and at what velocity.
 
         Hypotheses of its centre, ``spacing`` [m] apart (at most ``MAX_LANE_STEPS`` on each
         side of ``P``), on the segment from ``P - (C - P)`` to ``C`` (``P`` where it was last
         measured, ``C`` its prediction), kept where this scan does not refute a disc of radius
         ``half`` [m] about them, and neither nearer to the sensor than ``contact`` [m] (the
         mover's semi-minor axis plus the robot's footprint radius: it would touch the robot)
-        nor beyond such a point (memory module docstring). Each moves at the track's speed
-        along the lane, the way that approaches the sensor.
+        nor beyond such a point (memory module docstring). ``C`` moves at the track's
+        velocity, every other hypothesis is at rest.
 
-        Returns centres (H, 2) [m] and velocities (H, 2) [m/s]; H = 0 when every hypothesis is
-        refuted.
+        Returns centres (H, 2) [m] and velocities (H, 2) [m/s], ``C`` first if it is kept;
+        H = 0 when every hypothesis is refuted.
         """
         start, end = track.centre_at_update, track.filter.centre
         offset = end - start
-        length = math.hypot(*offset)
-        steps = min(max(1, math.ceil(length / spacing)), MAX_LANE_STEPS)
-        along = np.linspace(-1.0, 1.0, 2 * steps + 1)
-        centres = start + along[:, None] * offset
+        steps = min(max(1, math.ceil(math.hypot(*offset) / spacing)), MAX_LANE_STEPS)
+        # From C back to P - (C - P).
+        centres = start + np.linspace(-1.0, 1.0, 2 * steps + 1)[::-1, None] * offset
         radius = np.full(len(centres), half)
         refuted = (free_space.returned_beyond(centres, radius)
                    | free_space.visible_free(centres, radius))
         # The mover reaches a hypothesis only along the lane from P, not through the robot.
         through_robot = np.hypot(*(centres - free_space.sensor_xy).T) < contact
-        ahead = np.cumsum(through_robot[steps:]) == 0
-        behind = np.cumsum(through_robot[steps::-1]) == 0
-        reachable = np.concatenate([behind[:0:-1], ahead])
-        keep = reachable & ~refuted
-        speed = float(np.hypot(*track.filter.velocity))
-        direction = offset / length if length > 0.0 else np.zeros(2)
-        towards = np.sign((free_space.sensor_xy - centres[keep]) @ direction)
-        return centres[keep], speed * towards[:, None] * direction
+        towards_c = np.cumsum(through_robot[steps::-1]) == 0
+        away_from_c = np.cumsum(through_robot[steps:]) == 0
+        keep = np.concatenate([towards_c[:0:-1], away_from_c]) & ~refuted
+        velocities = np.zeros((len(centres), 2))
+        velocities[0] = track.filter.velocity
+        return centres[keep], velocities[keep]
 
     @staticmethod
     def _lane_cells(geometry, estimate, centres, velocities, occupied):
         """Outline cells (N,) of a hidden mover at its lane hypotheses, and their velocities.
 
         Cells in ``occupied`` are left out; velocities (N, 2) [m/s] are those of the
-        hypothesis whose outline holds the cell, the first one for a cell on several.
+        hypothesis whose outline holds the cell, the first one for a cell on several (the
+        prediction, which moves, comes first).
         """
         cells = [ellipse_cells(geometry, centre, estimate.a, estimate.b, estimate.theta)
                  for centre in centres]
