@@ -50,6 +50,7 @@ def run_overrides(args, world, stamped=(False, False)):
     """
     from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
     preset = PRESETS[world.robot.preset]
+    footprint_radius = float(MODELS[world.robot.model].footprint_radius)
     sync_mode = 'exact' if args.mode == 'lockstep' else 'latest'
     common = {'use_sim_time': True, 'sync_mode': sync_mode}
     overrides = {
@@ -62,14 +63,14 @@ def run_overrides(args, world, stamped=(False, False)):
                      # A lockstep timeout would change the episode: the launcher's stall
                      # timeout, shorter, ends a stalled run before the simulator gives up.
                      'lockstep_timeout': 2.0 * args.stall_timeout},
-        'perception_node': {'footprint_radius': float(MODELS[world.robot.model].footprint_radius)},
+        'perception_node': {'footprint_radius': footprint_radius},
         'barrier_node': {'barrier': BARRIER_OF_METHOD[args.method] or 'dlgp_cbf',
-                         'footprint_radius': float(MODELS[world.robot.model].footprint_radius),
+                         'footprint_radius': footprint_radius,
                          'stop_deceleration': float(preset['max_linear_accel'])},
         'controller_node': {
             'method': args.method,
             'nominal': args.nominal,
-            'footprint_radius': float(MODELS[world.robot.model].footprint_radius),
+            'footprint_radius': footprint_radius,
             'goal': [float(world.goal[0]), float(world.goal[1])],
             'max_linear_speed': float(preset['max_linear_speed']),
             'max_angular_speed': float(preset['max_angular_speed']),

@@ -437,7 +437,7 @@ class PerceptionPipeline:
         # through it prove nothing beyond it (a real VLP-16 reads them as no return).
         tracker = self.tracker
         coasting = tracker.coasting()
-        lanes = {}      # track id -> (hypothesis centres (H, 2), their velocities (H, 2))
+        lanes = {}      # track id -> (hypothesis centres (H > 0, 2), their velocities (H, 2))
         if coasting:
             shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
             cores = np.array([track.filter.centre for track in coasting])
@@ -467,11 +467,12 @@ class PerceptionPipeline:
                     # A hidden mover is kept while a hypothesis of its lane is left, wherever
                     # its prediction went (into the robot, out of the blind zone).
                     for index in np.flatnonzero(candidate):
-                        lanes[coasting[index].id] = self._lane(
-                            free_space, coasting[index], half[index],
-                            shapes[index].b + self.params.memory.footprint_radius,
-                            0.5 * geometry.resolution)
-                        hidden[index] = len(lanes[coasting[index].id][0]) > 0
+                        lane = self._lane(free_space, coasting[index], half[index],
+                                          shapes[index].b + self.params.memory.footprint_radius,
+                                          0.5 * geometry.resolution)
+                        hidden[index] = len(lane[0]) > 0
+                        if hidden[index]:
+                            lanes[coasting[index].id] = lane
                     gone = np.where(candidate, ~hidden, gone)
                 for track, is_hidden in zip(coasting, hidden):
                     track.set_hidden(bool(is_hidden))
@@ -489,7 +490,7 @@ class PerceptionPipeline:
         for track in coasting:
             estimate = tracker.estimate(track)
             lane = lanes.get(track.id)
-            if lane is not None and len(lane[0]):
+            if lane is not None:
                 # Reported (tracked_obstacles) at its hypothesis nearest the sensor: its
                 # prediction may be refuted.
                 nearest = np.argmin(np.hypot(*(lane[0] - free_space.sensor_xy).T))
@@ -500,7 +501,7 @@ class PerceptionPipeline:
             if not track.moving:
                 continue    # a static track's cells are remembered as static cells
             trust = tracker.coast_trust(track)
-            if lane is not None and len(lane[0]):
+            if lane is not None:
                 cells, cell_velocities = self._lane_cells(geometry, estimate, *lane, occupied)
             else:
                 cells = np.setdiff1d(ellipse_cells(geometry, (estimate.x, estimate.y),
