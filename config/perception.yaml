@@ -20,6 +20,7 @@ perception_node:
     circle_min_points: 6
     gate_distance: 1.0
     gate_mahalanobis: 3.72
+    unpaired_cost: 0.0
     confirm_hits: 3
     max_misses: 5
     max_tracks: 128

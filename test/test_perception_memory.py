@@ -545,3 +545,22 @@ def test_a_hidden_lane_ends_where_the_mover_would_run_into_the_robot():
         # Nor on the robot: no hypothesis overlaps its footprint (to within a cell).
         assert np.all(np.hypot(*lane.T) > MemoryParams().footprint_radius - 0.08)
     assert behind == 0
+
+
+@pytest.mark.parametrize('fill', [math.inf, -math.inf])
+@pytest.mark.parametrize('lateral', [0.3, 0.35, 0.45])
+def test_a_mover_passing_close_beside_a_standing_robot_is_tracked_all_through_the_blind_zone(
+        lateral, fill):
+    # A 0.3 m/s mover passes 0.3-0.45 m beside the robot, through the 0.9 m blind zone. It was
+    # lost there in three ways: its near side in the blind zone but not its core, so the beams
+    # through its core read as free (no return); its outline reaching the sensor, so the beams
+    # with no return read as ending on it (seen, merged into another cluster); and its last
+    # views, of its far side only, turned into a 0.1 m/s velocity error that walked the
+    # prediction through the robot while the mover passed beside it.
+    passer = Circle((2.5, lateral), 0.2, (-0.3, 0.0))
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [LONG_FAR_WALL, passer]) for k in range(160)]
+    for t, _, result in run(scenes, PerceptionParams(), fill=fill):
+        truth = passer.centre(t)
+        if t >= 1.0:
+            assert any(math.hypot(track.x - truth[0], track.y - truth[1]) < 0.3
+                       for track in result.memory.tracks), f'mover lost at t = {t:.1f} s'

@@ -9,6 +9,7 @@ from dlgp_cbf_ros.perception.kalman import EllipseKalmanFilter, KalmanParams
 from dlgp_cbf_ros.perception.measurement import Measurement, ShapeParams
 from dlgp_cbf_ros.perception.memory import MemoryParams
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
+from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
 from perception_scenes import beam_angles, Circle, RANGE_MAX, RANGE_MIN, render, Wall
@@ -273,3 +274,48 @@ def test_a_hidden_track_does_not_take_a_background_measurement():
         tracker, track = tracker_with_hidden_mover()
         (assigned,) = tracker.step([nearby], 0.1, background)
         assert (assigned is track) == taken
+
+
+def test_the_blind_zone_hides_part_of_a_cluster_as_a_nearer_object_does():
+    ranges = np.full(12, 5.0)
+    ranges[4:7] = 2.0                       # the cluster: beams 4-6
+    cluster = np.arange(4, 7)
+    assert not is_occluded(ranges, cluster, 0.1, range_min=0.9)
+    for too_close in (3, 7):                # REP-117 -inf beside either end
+        beside = ranges.copy()
+        beside[too_close] = -np.inf
+        assert is_occluded(beside, cluster, 0.1, range_min=0.9)
+    edge = ranges.copy()
+    edge[5] = 0.95                          # a return within the margin of range_min
+    assert is_occluded(edge, cluster, 0.1, range_min=0.9)
+    assert not is_occluded(edge, cluster, 0.1, range_min=0.1)
+    no_return = ranges.copy()
+    no_return[[3, 7]] = np.inf              # beside it nothing at all: not hidden
+    assert not is_occluded(no_return, cluster, 0.1, range_min=0.9)
+
+
+def two_settled_tracks(params):
+    """A tracker with static tracks at (0, 0) and (-0.5, 0), in that order."""
+    tracker = Tracker(params)
+    pair = [measurement(0.2, 0.2, 0.0, (0.0, 0.0)), measurement(0.2, 0.2, 0.0, (-0.5, 0.0))]
+    for frame in range(10):
+        tracks = tracker.step(pair, PERIOD if frame else None)
+    return tracker, tracks
+
+
+@pytest.mark.parametrize('unpaired_cost', [0.0, 0.5])
+def test_with_an_unpaired_cost_two_far_pairs_never_replace_a_close_one(unpaired_cost):
+    # The second track's obstacle is gone; a new one appears 0.9 m from the first track (1.4 m
+    # from the second, beyond the 1 m gate). Pairing as many as the gates allow swaps: the
+    # first track takes the new obstacle, the second the first's. With the cost of leaving
+    # each unpaired the first keeps its own, the second misses, the new one starts a track.
+    params = TrackerParams(gate_distance=1.0, gate_mahalanobis=0.0,
+                           unpaired_cost=unpaired_cost)
+    tracker, (first, second) = two_settled_tracks(params)
+    own, new = tracker.step([measurement(0.2, 0.2, 0.0, (0.0, 0.0)),
+                             measurement(0.2, 0.2, 0.0, (0.9, 0.0))], PERIOD)
+    if unpaired_cost > 0.0:
+        assert own is first and new not in (first, second)
+        assert second.misses == 1
+    else:
+        assert (own, new) == (second, first)

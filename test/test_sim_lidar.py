@@ -67,6 +67,22 @@ def test_rep117_no_return_is_inf_too_close_is_minus_inf_never_range_max(simulato
     assert not np.any(close.ranges == close.range_max)
 
 
+def test_a_dropping_driver_reads_no_return_where_rep117_reads_too_close(simulator_of):
+    # A short post 0.5 m ahead, in the blind zone: REP-117 -inf; a driver that drops such
+    # returns reads +inf there, or the wall behind where a ring passes over the post.
+    obstacles = [cylinder(0.8, 0.0, radius=0.3, height=0.3), cylinder(4.0, 0.0, radius=1.0)]
+    report = simulator_of(obstacles).scan()
+    drop = simulator_of(obstacles, sensor={'type': 'vlp16', 'too_close': 'drop'}).scan()
+    ahead = bin_at(report, 0.0)
+    assert report.ranges[ahead] == -np.inf
+    assert drop.ranges[ahead] == pytest.approx(3.0, abs=0.05)
+    assert not np.any(np.isneginf(drop.ranges))
+    far = np.isfinite(report.ranges)
+    assert np.array_equal(report.ranges[far], drop.ranges[far])
+    with pytest.raises(ValueError, match='sensor.too_close'):
+        world([], sensor={'type': 'vlp16', 'too_close': 'nan'})
+
+
 def test_lds01_mode_has_360_beams_from_zero_and_a_short_range(simulator_of):
     sensor = {'type': 'lds01'}
     scan = simulator_of([cylinder(2.0, 0.0), cylinder(-5.0, 0.0)], sensor=sensor).scan()
@@ -138,6 +154,8 @@ def test_analytic_caster_agrees_with_pybullet_on_random_scenes(obstacles, yaw):
     unambiguous = np.isfinite(grown) == np.isfinite(shrunk)
     np.testing.assert_array_equal(np.isfinite(analytic)[unambiguous],
                                   np.isfinite(reference)[unambiguous])
-    # and the ranges agree within 1 mm away from grazing edges.
+    # and the ranges agree away from grazing edges, within what the 1 mm margin moves the hit
+    # along the ray (more than 1 mm at oblique incidence: 1.001 mm was seen).
     firm = np.isfinite(shrunk) & np.isclose(shrunk, grown, rtol=0.0, atol=2e-3)
-    assert np.all(np.abs(analytic[firm] - reference[firm]) <= 1e-3)
+    assert np.all(np.abs(analytic[firm] - reference[firm])
+                  <= shrunk[firm] - grown[firm] + 1e-9)

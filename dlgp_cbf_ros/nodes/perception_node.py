@@ -77,6 +77,9 @@ PARAMETERS = (
     ParamSpec('gate_mahalanobis', 3.72,
               'association gate on the innovation Mahalanobis norm of the centre (3.72: '
               'chi-square 2 dof, 99.9 %; 0: off)', 0.0, 100.0),
+    ParamSpec('unpaired_cost', 0.0, 'association cost of leaving a track or a measurement '
+              'unpaired (0: as many pairs as the gates allow, as published; > 0: minimum total '
+              'cost, so two far pairs never replace a close one)', 0.0, 10.0, unit='m'),
     ParamSpec('confirm_hits', 3, 'updates before a track is published', 1, 100),
     ParamSpec('max_misses', 5, 'missed scans before a confirmed track is deleted', 0, 1000),
     ParamSpec('max_tracks', 128, 'simultaneous tracks; ids are in [0, max_tracks)', 1, 100000),
@@ -126,8 +129,9 @@ PARAMETERS = (
               60.0, unit='s'),
     ParamSpec('memory_track_max_std', 0.5, 'a coasting track is deleted once the std of its '
               'predicted centre exceeds this', 0.01, 10.0, unit='m'),
-    ParamSpec('memory_blind_track_timeout', 20.0, 'a coasting mover whose predicted core is in '
-              'the blind zone (nearer than range_min) and not refuted by returns from beyond it '
+    ParamSpec('memory_blind_track_timeout', 20.0, 'a coasting mover whose predicted outline '
+              'reaches into the blind zone (nearer than range_min) and is not refuted by returns '
+              'from beyond its core '
               'is kept this long unseen instead of memory_track_timeout, whatever its '
               'covariance (0: off)', 0.0, 600.0, unit='s'),
     ParamSpec('memory_round_outlines', False, 'remember the whole outline of a static obstacle '
@@ -222,6 +226,7 @@ def pipeline_params(values):
                           values.circle_min_points),
         tracker=TrackerParams(
             gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
+            unpaired_cost=values.unpaired_cost,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,
             velocity_window=values.velocity_window, min_semi_axis=values.min_semi_axis,

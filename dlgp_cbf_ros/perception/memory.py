@@ -47,11 +47,17 @@ prediction; a coasting static track needs none (its cells are remembered).
 A mover inside the blind zone cannot be seen at all, and a slow one stays there for longer than
 ``track_timeout``: the robot then forgot a mover beside it and drove into it (21 of the 25
 at-fault mover collisions of the 325-world campaign of 2026-12-22 were in worlds with the
-VLP-16's 0.9 m). With ``blind_track_timeout`` a coasting mover whose predicted core is in the
-blind zone is kept for up to that long unseen, whatever its covariance, until every beam
-through its core returns from beyond it (the evidence that clears a blind cell) or, once its
-prediction has left the blind zone, the core is visible and free (the prediction may leave
-before the mover, which is then partly visible and re-measured). From when it is hidden it
+VLP-16's 0.9 m). With ``blind_track_timeout`` a coasting mover whose predicted outline reaches
+into the blind zone is kept for up to that long unseen, whatever its covariance, until every
+beam through its core returns from beyond it (the evidence that clears a blind cell) or, once
+its prediction has left the blind zone, the core is visible and free (the prediction may leave
+before the mover, which is then partly visible and re-measured). The outline, not the core:
+the beams through the core of a mover whose near side is in the blind zone end there and read
+as no return. Nothing else drops it: once its outline reaches the sensor, the beams through it
+(no return) would otherwise read as ending on it, the rule for a track seen but merged into
+another cluster, and a mover passing 0.3 m beside the robot was dropped there (2026-12-23;
+``test_perception_memory.py``). Its last views before it is hidden, of its far side only, are
+partial (:mod:`~dlgp_cbf_ros.perception.occlusion`). From when it is hidden it
 is predicted at constant velocity (its acceleration extrapolated over seconds drifts) and its
 outline stops growing: the mover's cells are the outline, and one grown around the robot
 marked the robot's surroundings, where the mover was, free (measured in ``clutter_0_035``).
@@ -140,8 +146,8 @@ class MemoryParams:
         without a refutation is background, and no cluster joins background and foreground
         cells [s]. 0 turns it off (one clustering of all cells, as published).
     blind_track_timeout : float
-        A coasting mover whose predicted core is in the blind zone, with no beam through the
-        core returning from beyond it, is kept this long unseen [s] instead of
+        A coasting mover whose predicted outline reaches into the blind zone, with no beam
+        through its core returning from beyond it, is kept this long unseen [s] instead of
         ``track_timeout``, whatever its covariance; 0 turns this off (module docstring).
     round_outlines : bool
         Remember the whole outline of an obstacle measured as a circle in this scan and static

@@ -63,7 +63,9 @@ class PerceptionParams:
     max_frame_gap : float
         A longer time between scans resets every track [s].
     occlusion_margin : float
-        A cluster is partly hidden if a beam beside it is nearer by more than this [m].
+        A cluster is partly hidden if a beam beside it is nearer by more than this, or if
+        one of its returns is within this of the minimum range [m]
+        (:func:`~dlgp_cbf_ros.perception.occlusion.is_occluded`).
     shape : ShapeParams
     tracker : TrackerParams
         With memory on, its ``coast_time``, ``coast_max_std`` and ``blind_coast_time`` are
@@ -286,7 +288,8 @@ class PerceptionPipeline:
         measurements = []
         for index, members in enumerate(clusters.members):
             in_cluster = point_cluster == index
-            occluded = is_occluded(ranges, endpoints.beams[in_cluster], p.occlusion_margin)
+            occluded = is_occluded(ranges, endpoints.beams[in_cluster], p.occlusion_margin,
+                                   range_min)
             measurements.append(measure_cluster(occupancy.centres[members],
                                                 endpoints.points[in_cluster],
                                                 endpoints.sensor_xy, p.shape, occluded))
@@ -447,10 +450,9 @@ class PerceptionPipeline:
             if tracker.params.blind_coast_time > 0.0:
                 distance = np.hypot(*(cores - free_space.sensor_xy).T)
                 moving = np.array([track.moving for track in coasting])
-                # With hidden lanes a mover whose outline, not only its core, reaches into the
-                # blind zone may be hidden: the beams through its core end on its near side.
-                inner = extent if self.params.memory.hidden_lanes else half
-                candidate = moving & ((distance - inner < free_space.range_min)
+                # A mover whose outline, not only its core, reaches into the blind zone may be
+                # hidden: the beams through its core end on its near side.
+                candidate = moving & ((distance - extent < free_space.range_min)
                                       | np.array([track.hidden for track in coasting]))
                 refuted[candidate] = free_space.returned_beyond(cores[candidate],
                                                                 half[candidate])
@@ -473,7 +475,10 @@ class PerceptionPipeline:
                         hidden[index] = len(lane[0]) > 0
                         if hidden[index]:
                             lanes[coasting[index].id] = lane
-                    gone = np.where(candidate, ~hidden, gone)
+                # Only evidence drops a hidden mover. The merged-view rule does not apply: once
+                # its outline reaches the sensor, a beam with no return (reach 0) passes it, and
+                # the mover beside the robot was dropped as if seen.
+                gone = np.where(candidate, ~hidden, gone)
                 for track, is_hidden in zip(coasting, hidden):
                     track.set_hidden(bool(is_hidden))
             tracker.remove([track.id for track, drop in zip(coasting, gone) if drop])

@@ -43,6 +43,13 @@ class TrackerParams:
         plus the measurement's centre noise). 3.72 = sqrt of the 99.9 % quantile of chi-square
         with 2 degrees of freedom; 0 disables the test. It keeps a track from jumping onto the
         merged cluster of two nearby obstacles, a jump d_max alone allows.
+    unpaired_cost : float
+        0: the assignment makes as many gated pairs as it can (published behaviour), so it
+        may break a close pair to make two distant ones: a track that lost sight of its
+        measurement takes a neighbour's, and the neighbour's track takes another. > 0: leaving
+        a track or a measurement unpaired costs this [m] each, and the assignment minimises
+        the total cost, so two pairs replace a pair only if they cost less than it plus twice
+        this. At half ``gate_distance`` every gated pair is still preferred to two unpaired.
     confirm_hits : int
         Updates before a track is confirmed (published as an obstacle with a velocity).
     max_misses : int
@@ -66,8 +73,8 @@ class TrackerParams:
     coast_max_std : float
         Largest standard deviation (major axis) of a coasting track's predicted centre [m].
     blind_coast_time : float
-        0: off. > 0 (perception memory): a coasting track reported moving whose predicted core
-        the caller marked hidden in the sensor's blind zone is deleted only after this long
+        0: off. > 0 (perception memory): a coasting track reported moving that the caller
+        marked hidden in the sensor's blind zone is deleted only after this long
         unseen [s], however wide its covariance; from when it was hidden its reported growth
         is frozen and its prediction continues at constant velocity (:meth:`Track.set_hidden`;
         module :mod:`~dlgp_cbf_ros.perception.memory`).
@@ -78,6 +85,7 @@ class TrackerParams:
 
     gate_distance: float = 1.0
     gate_mahalanobis: float = 3.72
+    unpaired_cost: float = 0.0
     confirm_hits: int = 3
     max_misses: int = 5
     max_tracks: int = 128
@@ -165,8 +173,8 @@ class Track:
         self.unseen_time = 0.0      # [s] since the last measurement
         self.moving = False         # velocity significant at the last measurement
         self.static_time = 0.0      # [s] since it was last found moving (or first measured)
-        # Set by the caller while the track coasts (set_hidden): its predicted core is in the
-        # sensor's blind zone and no beam refutes it (TrackerParams.blind_coast_time).
+        # Set by the caller while the track coasts (set_hidden): its predicted outline reaches
+        # into the sensor's blind zone and no beam refutes it (TrackerParams.blind_coast_time).
         self.hidden = False
         self.std_at_hiding = 0.0    # [m] centre std when it was last marked hidden
         self.std_at_update = centre_std(self.filter.centre_covariance)
@@ -312,13 +320,10 @@ class Tracker:
             if background is not None:
                 hidden = np.array([track.hidden for track in self.tracks])
                 admissible &= ~(hidden[:, None] & np.asarray(background, dtype=bool)[None, :])
-            # Gated pairs cost more than any admissible set of pairs, so they are chosen only
-            # when nothing else is left, and are then rejected below.
-            cost = np.where(admissible, distance,
-                            p.gate_distance * (1 + len(measurements) + len(self.tracks)))
-            rows, cols = linear_sum_assignment(cost)
+            rows, cols = linear_sum_assignment(self._assignment_cost(distance, admissible))
             for row, col in zip(rows, cols):
-                if admissible[row, col]:
+                if (row < len(self.tracks) and col < len(measurements)
+                        and admissible[row, col]):
                     track = self.tracks[row]
                     track.update(measurements[col])
                     assigned[col] = track
@@ -345,6 +350,30 @@ class Tracker:
             if track is not None:
                 track.classify(p.velocity_significance, p.velocity_window)
         return assigned
+
+    def _assignment_cost(self, distance, admissible):
+        """Cost matrix of the assignment; a row is a track, a column a measurement.
+
+        Gated pairs cost more than any admissible set of pairs, so they are chosen only when
+        nothing else is left, and are then rejected by the caller. With ``unpaired_cost`` the
+        matrix is augmented with a dummy column per track and a dummy row per measurement
+        (the standard global-nearest-neighbour form): a track paired with its own dummy
+        column, or a measurement with its own dummy row, is left unpaired at that cost; dummy
+        pairs among themselves are free.
+        """
+        tracks, measurements = distance.shape
+        gated = self.params.gate_distance * (1 + tracks + measurements)
+        cost = np.where(admissible, distance, gated)
+        miss = self.params.unpaired_cost
+        if miss <= 0.0:
+            return cost
+        forbidden = gated + 2.0 * miss * (tracks + measurements)
+        track_miss = np.full((tracks, tracks), forbidden)
+        np.fill_diagonal(track_miss, miss)
+        measurement_miss = np.full((measurements, measurements), forbidden)
+        np.fill_diagonal(measurement_miss, miss)
+        return np.block([[cost, track_miss],
+                         [measurement_miss, np.zeros((measurements, tracks))]])
 
     def _expired(self, track):
         """Whether an unseen track is deleted now (see ``TrackerParams.coast_time``)."""

@@ -43,6 +43,9 @@ class LidarModel:
         Height band (base_footprint z) of points kept when flattening [m].
     period : float
         Scan period [s].
+    too_close : str
+        ``report``: a bin with a return nearer than ``range_min`` reads -inf (REP-117);
+        ``drop``: such returns are dropped, as a real VLP-16 driver does.
     """
 
     elevations: np.ndarray
@@ -56,6 +59,7 @@ class LidarModel:
     min_height: float
     max_height: float
     period: float
+    too_close: str = 'report'
 
     @classmethod
     def from_spec(cls, spec):
@@ -74,7 +78,7 @@ class LidarModel:
                    range_min=spec.range_min, range_max=spec.range_max,
                    noise_std=spec.noise_std, mount_height=spec.mount_height,
                    min_height=spec.min_height, max_height=spec.max_height,
-                   period=1.0 / spec.rate_hz)
+                   period=1.0 / spec.rate_hz, too_close=spec.too_close)
 
     @property
     def azimuths(self):
@@ -267,7 +271,8 @@ def make_scan(model, distances, rng, stamp, with_points=False):
     Scan
         Per angle bin: the smallest horizontal range of the returns within [range_min,
         range_max] and inside the height band; -inf where a return in the band was closer than
-        range_min (it overrides, being nearer than anything valid); +inf where nothing was kept.
+        range_min (it overrides, being nearer than anything valid) unless ``model.too_close``
+        is ``drop``; +inf where nothing was kept.
     """
     if distances.shape != (len(model.elevations), model.columns):
         raise ValueError(f'distances must have shape {(len(model.elevations), model.columns)}, '
@@ -285,7 +290,8 @@ def make_scan(model, distances, rng, stamp, with_points=False):
     kept = valid & in_band & (horizontal >= model.range_min)
     too_close = in_band & ~kept & (horizontal < model.range_min)
     ranges = np.where(kept, horizontal, np.inf).min(axis=0)
-    ranges[too_close.any(axis=0)] = -np.inf
+    if model.too_close == 'report':
+        ranges[too_close.any(axis=0)] = -np.inf
     points = rings = None
     if with_points:
         ring_index, column_index = np.nonzero(valid)

@@ -41,6 +41,8 @@ MAX_WHEEL_TORQUE = 100.0
 DEFAULT_MIN_HEIGHT = 0.05
 DEFAULT_MAX_HEIGHT = 2.0
 DEFAULT_OBSTACLE_HEIGHT = 1.0
+# What a scan bin with a return nearer than range_min reads (SensorSpec.too_close).
+TOO_CLOSE_READINGS = ('report', 'drop')
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,9 @@ class SensorSpec:
 
     ``mount_height`` is the ``base_scan`` height above ``base_footprint`` [m]; ``min_height`` and
     ``max_height`` bound the points kept when flattening to a LaserScan (base_footprint z [m]).
+    ``too_close`` is what a bin with a return nearer than ``range_min`` reads: ``report``
+    (REP-117: -inf) or ``drop`` (the return is dropped, as a real VLP-16 driver does: the bin
+    holds the nearest valid return of its other rings, or +inf).
     """
 
     type: str
@@ -69,6 +74,7 @@ class SensorSpec:
     mount_height: float
     min_height: float
     max_height: float
+    too_close: str = 'report'
 
 
 @dataclass(frozen=True)
@@ -461,13 +467,14 @@ def merge_faults(data, faults):
 
 def _sensor(check, data, model):
     keys = ('type', 'horizontal_resolution_deg', 'rate_hz', 'noise_std', 'range_min',
-            'range_max', 'mount_height', 'min_height', 'max_height')
+            'range_max', 'mount_height', 'min_height', 'max_height', 'too_close')
     data = check.mapping(data, 'sensor', required=('type',), optional=keys[1:])
     kind = check.choice(data['type'], 'sensor.type', tuple(SENSOR_DEFAULTS))
     values = dict(SENSOR_DEFAULTS[kind])
     values.update({
         'mount_height': model.vlp16_height if kind == 'vlp16' else model.lds01_height,
-        'min_height': DEFAULT_MIN_HEIGHT, 'max_height': DEFAULT_MAX_HEIGHT})
+        'min_height': DEFAULT_MIN_HEIGHT, 'max_height': DEFAULT_MAX_HEIGHT,
+        'too_close': 'report'})
     for key in keys[1:]:
         if key in data:
             values[key] = data[key]
@@ -482,7 +489,8 @@ def _sensor(check, data, model):
         range_max=number(values['range_max'], 'sensor.range_max', low=0.0, strict=True),
         mount_height=number(values['mount_height'], 'sensor.mount_height', low=0.0, strict=True),
         min_height=number(values['min_height'], 'sensor.min_height'),
-        max_height=number(values['max_height'], 'sensor.max_height'))
+        max_height=number(values['max_height'], 'sensor.max_height'),
+        too_close=check.choice(values['too_close'], 'sensor.too_close', TOO_CLOSE_READINGS))
     if spec.range_min >= spec.range_max:
         check.fail('sensor.range_min', f'must be below range_max ({spec.range_max})')
     if not spec.min_height < spec.mount_height < spec.max_height:

@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    unpaired_cost: 0.5
