@@ -319,7 +319,10 @@ def test_a_destroyed_node_leaves_the_ros_graph_without_waiting_for_the_garbage_c
         ros_context, make_node, node_type):
     # With the collector off, what rclpy leaves to it (the lifecycle state machine, which holds
     # the node's handle) would keep the node, and its DDS participant, alive.
+    # The peer's graph is updated by discovery, a moment after the destruction (CI once saw
+    # the name still listed at once), so it is polled for up to 5 s with the collector off.
     import gc
+    import time
     peer = make_node('graph_peer')
     node = node_type(context=ros_context)
     name = node.get_name()
@@ -327,6 +330,9 @@ def test_a_destroyed_node_leaves_the_ros_graph_without_waiting_for_the_garbage_c
     try:
         assert name in peer.get_node_names()
         node.destroy_node()
+        deadline = time.monotonic() + 5.0
+        while name in peer.get_node_names() and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert name not in peer.get_node_names()
     finally:
         gc.enable()
