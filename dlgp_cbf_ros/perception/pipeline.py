@@ -452,11 +452,12 @@ class PerceptionPipeline:
                 moving = np.array([track.moving for track in coasting])
                 # A mover whose outline, not only its core, reaches into the blind zone may be
                 # hidden: the beams through its core end on its near side.
-                candidate = moving & ((distance - extent < free_space.range_min)
+                outline_blind = distance - extent < free_space.range_min
+                candidate = moving & (outline_blind
                                       | np.array([track.hidden for track in coasting]))
                 refuted[candidate] = free_space.returned_beyond(cores[candidate],
                                                                 half[candidate])
-                shield = candidate & ~refuted & (distance - extent < free_space.range_min)
+                shield = candidate & ~refuted & outline_blind
                 free_space.block(cores[shield], extent[shield])
             reach, rho = free_space.reach(cores, half)
             free = reach > rho + half

@@ -59,7 +59,7 @@ class LidarModel:
     min_height: float
     max_height: float
     period: float
-    too_close: str = 'report'
+    too_close: str
 
     @classmethod
     def from_spec(cls, spec):

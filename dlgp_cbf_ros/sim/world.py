@@ -74,7 +74,7 @@ class SensorSpec:
     mount_height: float
     min_height: float
     max_height: float
-    too_close: str = 'report'
+    too_close: str
 
 
 @dataclass(frozen=True)
