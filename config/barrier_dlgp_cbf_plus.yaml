@@ -28,6 +28,12 @@ barrier_node:
     # with 0 at fault); issue-14 faults at fault 1 / 1 / 0 / 0 -> 0 / 0 / 0 / 0
     # (docs/experiment_and_campaigns.md, Stop rows, measured).
     stop_rows: true
+    # dh/dt of every row capped at 0: obstacle motion tightens a row, never relaxes it, so a
+    # cluster whose centre moves as it changes shape (a mover leaving the static obstacle it
+    # was clustered with) cannot let the robot advance on it. Straight driver, 60 worlds: at
+    # fault 2 -> 0; 325 go-to-goal worlds: at fault 22 -> 24, success 276 -> 276 (not
+    # significant) (docs/experiment_and_campaigns.md, Receding credit, measured).
+    receding_credit: false
     # The 60 nearest cells, not voxel centroids: averaging cells into 0.2 m voxels moves the
     # points of a curved surface inside it by up to a few centimetres. 60 cells cover what the
     # fidelity benchmark's geometries show the robot (30 leave parts of a wall, a corner or a U

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dlgp_cbf_ros.barrier import BarrierStatus
+from dlgp_cbf_ros.barrier.base import without_receding_credit
 from dlgp_cbf_ros.barrier.configured import load_barrier_config, make_barrier, training_set
 from dlgp_cbf_ros.barrier.dlgp_cbf_plus import DLGPCBFPlus
 
@@ -198,3 +199,20 @@ def test_rows_without_cells_are_no_rows():
 def test_max_rows_must_be_a_positive_integer(max_rows):
     with pytest.raises(ValueError, match='max_rows'):
         DLGPCBFPlus(max_rows=max_rows)
+
+
+def test_without_receding_credit_caps_dh_dt_at_zero_and_keeps_h_and_grad():
+    barrier = DLGPCBFPlus(max_rows=4)
+    # A cluster ahead moving away along x, one behind moving towards the robot.
+    barrier.fit(np.array([[1.0, 0.0], [1.05, 0.05], [-1.0, 0.0]]),
+                np.array([[0.5, 0.0], [0.5, 0.0], [0.5, 0.0]]))
+    rows = barrier.evaluate_rows(np.zeros(2))
+    capped = without_receding_credit(rows)
+    assert np.sum(rows.dh_dt > 0.0) == 1 and np.sum(rows.dh_dt < 0.0) == 1
+    np.testing.assert_array_equal(capped.dh_dt, np.minimum(rows.dh_dt, 0.0))
+    np.testing.assert_array_equal(capped.h, rows.h)
+    np.testing.assert_array_equal(capped.grad, rows.grad)
+    assert capped.status is rows.status
+    undefined = without_receding_credit(rows.__class__(rows.h, rows.grad,
+                                                       np.array([np.nan, 1.0]), rows.status))
+    assert np.isnan(undefined.dh_dt[0]) and undefined.dh_dt[1] == 0.0

@@ -173,6 +173,30 @@ def test_stop_rows_follow_at_the_braking_stop_point_of_the_odometry_speed(
     np.testing.assert_array_equal(np.sign(stop.h - barrier.evaluate_rows(leading).h), [-1, 1])
 
 
+def test_without_receding_credit_the_rows_keep_only_approaching_motion(
+        harness, executor, spin):
+    # The cluster near (1, 0.5) moves away from the robot, the cell at (-0.5, 1.5) towards it.
+    velocities = np.array([[0.3, 0.3], [0.3, 0.3], [0.3, 0.3], [0.2, -0.4]])
+    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
+                                                  plus_max_rows=4, receding_credit=False,
+                                                  downsample_strategy='nearest')
+    cells_pub.publish(cells_msg(1.0, velocities=velocities))
+    odom_pub.publish(odom_msg(1.0))
+    assert spin(executor, lambda: len(received) == 1)
+    columns = read_cloud(received[0], required=('h', 'grad_x', 'grad_y', 'dh_dt'))
+    robot = np.array(POSE[:2])
+    barrier = DLGPCBFPlus(max_rows=4)
+    barrier.fit(*downsample(CELLS.astype(np.float32).astype(float),
+                            velocities.astype(np.float32).astype(float), robot, 'nearest'))
+    rows = barrier.evaluate_rows(robot + LEADING * np.array([math.cos(POSE[2]),
+                                                             math.sin(POSE[2])]))
+    assert np.sum(rows.dh_dt > 0.0) == 1 and np.sum(rows.dh_dt < 0.0) == 1
+    np.testing.assert_allclose(columns['dh_dt'], np.minimum(rows.dh_dt, 0.0), rtol=1e-12)
+    np.testing.assert_allclose(columns['h'], rows.h, rtol=1e-12)
+    np.testing.assert_allclose(np.column_stack([columns['grad_x'], columns['grad_y']]),
+                               rows.grad, rtol=1e-12)
+
+
 def test_stop_rows_drop_odometry_with_a_non_finite_speed(harness, executor, spin):
     node, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
                                                      stop_rows=True)

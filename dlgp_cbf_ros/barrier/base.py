@@ -61,6 +61,32 @@ class BarrierValue:
         return self.status is not BarrierStatus.NO_CONSTRAINT
 
 
+def without_receding_credit(rows):
+    """Return ``rows`` with dh/dt capped at 0: obstacle motion may tighten a row, never relax it.
+
+    A positive dh/dt says the cells move away from the query point and lets the QP certify an
+    approach at that rate. The rate comes from the tracked velocity of a cluster, whose centre
+    also shifts when the cluster changes shape: a mover leaving the static obstacle it was
+    clustered with, a part of the surface turning hidden. ``crowds_0_008`` behind the straight
+    driver (2026-12-23): a 0.33 m static cylinder's cluster lost the mover beside it, its
+    centre moved 0.6 m/s in the robot's heading, dh/dt = +0.58 m/s, and the robot stopped
+    0.01 m from the cylinder drove into it. Capped, an error of the velocity estimate can only
+    make the filter more cautious; the price is that the robot does not close in on a mover
+    that recedes faster than the margin allows (h grows as it leaves, and the robot follows).
+
+    Parameters
+    ----------
+    rows : BarrierValue
+        Rows of a fitted barrier (``evaluate_rows``, or rows stacked from several points).
+
+    Returns
+    -------
+    BarrierValue
+        The same rows with ``dh_dt`` replaced by ``min(dh_dt, 0)`` (NaN stays NaN).
+    """
+    return BarrierValue(rows.h, rows.grad, np.minimum(rows.dh_dt, 0.0), rows.status)
+
+
 @dataclass(frozen=True)
 class FitStatus:
     """What one ``fit`` did.

@@ -22,6 +22,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
+from dlgp_cbf_ros.barrier.base import without_receding_credit
 from dlgp_cbf_ros.barrier.body_rows import body_rows, stacked_rows
 from dlgp_cbf_ros.barrier.stop_rows import stop_rows
 from dlgp_cbf_ros.barrier.configured import BARRIERS, make_barrier, training_set
@@ -80,6 +81,9 @@ PARAMETERS = (
               'point where the leading point stops if the robot brakes now (odometry speed v, '
               'stop_deceleration a: v |v| / (2 a) ahead of it), so that the surface the robot '
               'would stop at is a row before it is the nearest (docs/barrier.md)'),
+    ParamSpec('receding_credit', True, 'false: dh/dt of every row is capped at 0, so an '
+              'obstacle moving away (or a velocity estimate that says so) never relaxes a row; '
+              'true: the rows as published (docs/barrier.md)'),
     ParamSpec('stop_deceleration', 1.0, 'DLGP-CBF+ stop rows: braking deceleration (the '
               "launcher sets the robot preset's max_linear_accel)", 0.01, 100.0, unit='m/s^2'),
     ParamSpec('gp_length_scale', 0.17, 'GP-CBF kernel length scale', 0.01, 100.0, unit='m'),
@@ -263,6 +267,8 @@ class BarrierNode(ManagedNode):
         if self.params.stop_rows:
             rows = stacked_rows(rows, stop_rows(self.barrier, leading, yaw, speed,
                                                 self.params.stop_deceleration))
+        if not self.params.receding_credit:
+            rows = without_receding_credit(rows)
         out_header = Header(stamp=odom_header.stamp, frame_id=odom_header.frame_id or 'odom')
         self.constraint_pub.publish(make_constraint_cloud(out_header, leading, rows))
         count = len(rows.h)

@@ -1,0 +1,3 @@
+barrier_node:
+  ros__parameters:
+    receding_credit: true
