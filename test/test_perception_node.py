@@ -209,10 +209,12 @@ def test_hidden_mover_parameters_reach_the_memory():
     assert memory.footprint_radius == 0.3
 
 
-def test_the_unpaired_cost_parameter_reaches_the_tracker():
+@pytest.mark.parametrize('name, value', [('unpaired_cost', 0.5),
+                                         ('occluded_constant_velocity', True)])
+def test_tracker_parameters_reach_the_tracker(name, value):
     from types import SimpleNamespace
     from dlgp_cbf_ros.nodes.perception_node import PARAMETERS, pipeline_params
     values = {spec.name: spec.default for spec in PARAMETERS}
-    assert pipeline_params(SimpleNamespace(**values)).tracker.unpaired_cost == 0.0
-    values.update(unpaired_cost=0.5)
-    assert pipeline_params(SimpleNamespace(**values)).tracker.unpaired_cost == 0.5
+    assert getattr(pipeline_params(SimpleNamespace(**values)).tracker, name) != value
+    values[name] = value
+    assert getattr(pipeline_params(SimpleNamespace(**values)).tracker, name) == value

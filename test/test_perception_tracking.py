@@ -319,3 +319,22 @@ def test_with_an_unpaired_cost_two_far_pairs_never_replace_a_close_one(unpaired_
         assert second.misses == 1
     else:
         assert (own, new) == (second, first)
+
+
+@pytest.mark.parametrize('constant_velocity', [False, True])
+def test_partly_hidden_views_after_a_turn_back_do_not_extrapolate_the_turn(constant_velocity):
+    # A mover at 0.25 m/s turns back; three clear views later it is only seen partly hidden
+    # (a bounding ellipse, its centre noise inflated). The acceleration of the turn is then
+    # barely observed: extrapolated, the speed runs past 0.5 m/s within a second.
+    tracker = Tracker(TrackerParams(gate_mahalanobis=0.0,
+                                    occluded_constant_velocity=constant_velocity))
+    x, speeds = 0.0, []
+    for frame in range(40):
+        x += (-0.25 if frame < 20 else 0.25) * PERIOD
+        view = Measurement(Ellipse(x, 0.0, 0.2, 0.2, 0.0), round=False, occluded=frame >= 23)
+        (track,) = tracker.step([view], PERIOD if frame else None)
+        speeds.append(float(np.hypot(*track.filter.velocity)))
+    if constant_velocity:
+        assert max(speeds[23:]) < 0.35
+    else:
+        assert max(speeds[23:]) > 0.5

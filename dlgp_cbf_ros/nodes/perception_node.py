@@ -80,6 +80,9 @@ PARAMETERS = (
     ParamSpec('unpaired_cost', 0.0, 'association cost of leaving a track or a measurement '
               'unpaired (0: as many pairs as the gates allow, as published; > 0: minimum total '
               'cost, so two far pairs never replace a close one)', 0.0, 10.0, unit='m'),
+    ParamSpec('occluded_constant_velocity', False, "zero a track's acceleration after an "
+              'update with a partly hidden bounding ellipse, so it is not extrapolated from '
+              'the last clear views (false: as published; docs/perception.md)'),
     ParamSpec('confirm_hits', 3, 'updates before a track is published', 1, 100),
     ParamSpec('max_misses', 5, 'missed scans before a confirmed track is deleted', 0, 1000),
     ParamSpec('max_tracks', 128, 'simultaneous tracks; ids are in [0, max_tracks)', 1, 100000),
@@ -227,6 +230,7 @@ def pipeline_params(values):
         tracker=TrackerParams(
             gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
             unpaired_cost=values.unpaired_cost,
+            occluded_constant_velocity=values.occluded_constant_velocity,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,
             velocity_window=values.velocity_window, min_semi_axis=values.min_semi_axis,

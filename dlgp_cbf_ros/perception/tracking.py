@@ -50,6 +50,12 @@ class TrackerParams:
         a track or a measurement unpaired costs this [m] each, and the assignment minimises
         the total cost, so two pairs replace a pair only if they cost less than it plus twice
         this. At half ``gate_distance`` every gated pair is still preferred to two unpaired.
+    occluded_constant_velocity : bool
+        False: published behaviour. True: after an update with a partly hidden bounding
+        ellipse (its centre noise inflated, ``KalmanParams.occluded_noise_factor``) the track's
+        acceleration estimate is zeroed, as on hiding in the blind zone: such a centre barely
+        corrects the filter, which would otherwise extrapolate the acceleration of the last
+        clear views (a mover turning back: 0.25 m/s estimated as 0.6 m/s within 0.5 s).
     confirm_hits : int
         Updates before a track is confirmed (published as an obstacle with a velocity).
     max_misses : int
@@ -86,6 +92,7 @@ class TrackerParams:
     gate_distance: float = 1.0
     gate_mahalanobis: float = 3.72
     unpaired_cost: float = 0.0
+    occluded_constant_velocity: bool = False
     confirm_hits: int = 3
     max_misses: int = 5
     max_tracks: int = 128
@@ -325,7 +332,12 @@ class Tracker:
                 if (row < len(self.tracks) and col < len(measurements)
                         and admissible[row, col]):
                     track = self.tracks[row]
-                    track.update(measurements[col])
+                    measurement = measurements[col]
+                    track.update(measurement)
+                    if (p.occluded_constant_velocity and measurement.occluded
+                            and not measurement.round):
+                        # Its inflated centre noise leaves the acceleration unobserved.
+                        track.filter.stop_accelerating()
                     assigned[col] = track
                     matched_tracks.add(row)
         survivors = []

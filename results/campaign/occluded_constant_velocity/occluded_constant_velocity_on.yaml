@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    occluded_constant_velocity: true
