@@ -1,5 +1,7 @@
 """DLGP-CBF+: h is a distance with its zero at radius + margin; exact derivatives; bad input."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -213,6 +215,5 @@ def test_without_receding_credit_caps_dh_dt_at_zero_and_keeps_h_and_grad():
     np.testing.assert_array_equal(capped.h, rows.h)
     np.testing.assert_array_equal(capped.grad, rows.grad)
     assert capped.status is rows.status
-    undefined = without_receding_credit(rows.__class__(rows.h, rows.grad,
-                                                       np.array([np.nan, 1.0]), rows.status))
+    undefined = without_receding_credit(replace(rows, dh_dt=np.array([np.nan, 1.0])))
     assert np.isnan(undefined.dh_dt[0]) and undefined.dh_dt[1] == 0.0

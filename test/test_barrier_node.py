@@ -108,19 +108,20 @@ def test_gp_cbf_publishes_its_constant_motion_bound(harness, executor, spin):
     assert_constraint(received[0], leading, value)
 
 
-def plus_rows_published(harness, executor, spin, speed=0.0, **parameters):
+def plus_rows_published(harness, executor, spin, speed=0.0, velocities=VELOCITIES,
+                        **parameters):
     """One DLGP-CBF+ constraint (4 rows per point): its columns, the robot and a fitted core."""
     _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
                                                   plus_max_rows=4,
                                                   downsample_strategy='nearest', **parameters)
-    cells_pub.publish(cells_msg(1.0))
+    cells_pub.publish(cells_msg(1.0, velocities=velocities))
     odom_pub.publish(odom_msg(1.0, speed=speed))
     assert spin(executor, lambda: len(received) == 1)
     columns = read_cloud(received[0], required=('x', 'y', 'h', 'grad_x', 'grad_y', 'dh_dt'))
     robot = np.array(POSE[:2])
     barrier = DLGPCBFPlus(max_rows=4)
     barrier.fit(*downsample(CELLS.astype(np.float32).astype(float),
-                            VELOCITIES.astype(np.float32).astype(float), robot, 'nearest'))
+                            velocities.astype(np.float32).astype(float), robot, 'nearest'))
     return received[0], columns, robot, barrier
 
 
@@ -177,17 +178,9 @@ def test_without_receding_credit_the_rows_keep_only_approaching_motion(
         harness, executor, spin):
     # The cluster near (1, 0.5) moves away from the robot, the cell at (-0.5, 1.5) towards it.
     velocities = np.array([[0.3, 0.3], [0.3, 0.3], [0.3, 0.3], [0.2, -0.4]])
-    _, _, received, cells_pub, odom_pub = harness(sync_mode='exact', barrier='dlgp_cbf_plus',
-                                                  plus_max_rows=4, receding_credit=False,
-                                                  downsample_strategy='nearest')
-    cells_pub.publish(cells_msg(1.0, velocities=velocities))
-    odom_pub.publish(odom_msg(1.0))
-    assert spin(executor, lambda: len(received) == 1)
-    columns = read_cloud(received[0], required=('h', 'grad_x', 'grad_y', 'dh_dt'))
-    robot = np.array(POSE[:2])
-    barrier = DLGPCBFPlus(max_rows=4)
-    barrier.fit(*downsample(CELLS.astype(np.float32).astype(float),
-                            velocities.astype(np.float32).astype(float), robot, 'nearest'))
+    _, columns, robot, barrier = plus_rows_published(harness, executor, spin,
+                                                     velocities=velocities,
+                                                     receding_credit=False)
     rows = barrier.evaluate_rows(robot + LEADING * np.array([math.cos(POSE[2]),
                                                              math.sin(POSE[2])]))
     assert np.sum(rows.dh_dt > 0.0) == 1 and np.sum(rows.dh_dt < 0.0) == 1

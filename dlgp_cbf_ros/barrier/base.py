@@ -7,7 +7,7 @@ there why).
 """
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -69,8 +69,8 @@ def without_receding_credit(rows):
     also shifts when the cluster changes shape: a mover leaving the static obstacle it was
     clustered with, a part of the surface turning hidden. ``crowds_0_008`` behind the straight
     driver (2026-12-23): a 0.33 m static cylinder's cluster lost the mover beside it, its
-    centre moved 0.6 m/s in the robot's heading, dh/dt = +0.58 m/s, and the robot stopped
-    0.01 m from the cylinder drove into it. Capped, an error of the velocity estimate can only
+    centre moved 0.6 m/s in the robot's heading, dh/dt = +0.58 m/s, and the robot, standing
+    0.01 m from the cylinder, drove into it. Capped, an error of the velocity estimate can only
     make the filter more cautious; the price is that the robot does not close in on a mover
     that recedes faster than the margin allows (h grows as it leaves, and the robot follows).
 
@@ -84,7 +84,7 @@ def without_receding_credit(rows):
     BarrierValue
         The same rows with ``dh_dt`` replaced by ``min(dh_dt, 0)`` (NaN stays NaN).
     """
-    return BarrierValue(rows.h, rows.grad, np.minimum(rows.dh_dt, 0.0), rows.status)
+    return replace(rows, dh_dt=np.minimum(rows.dh_dt, 0.0))
 
 
 @dataclass(frozen=True)

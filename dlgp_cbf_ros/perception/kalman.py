@@ -84,6 +84,14 @@ def transition_model(dt, params):
     return transition, noise
 
 
+def inflates_centre_noise(measurement):
+    """Whether ``measurement``'s centre gets the partly-hidden noise of :func:`centre_noise`.
+
+    A bounding ellipse of a partly hidden obstacle does; a fitted circle never does.
+    """
+    return measurement.occluded and not measurement.round
+
+
 def centre_noise(measurement, params):
     """Return the covariance of a measurement's centre, shape (2, 2) [m^2].
 
@@ -99,7 +107,7 @@ def centre_noise(measurement, params):
     params : KalmanParams
     """
     noise = params.position_noise ** 2 * np.eye(2) + measurement.centre_covariance
-    if measurement.occluded and not measurement.round:
+    if inflates_centre_noise(measurement):
         noise = noise * params.occluded_noise_factor ** 2
         # What is hidden extends the visible outline along its major axis (the ends of a wall
         # seen past a nearer object), so the centre is unknown by up to the semi-axis that way.

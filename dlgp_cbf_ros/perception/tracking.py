@@ -22,7 +22,8 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dlgp_cbf_ros.perception.kalman import centre_noise, EllipseKalmanFilter, KalmanParams
+from dlgp_cbf_ros.perception.kalman import (centre_noise, EllipseKalmanFilter,
+                                            inflates_centre_noise, KalmanParams)
 
 # Most circle fits a track keeps for the window test (the longest velocity_window, 10 s, at
 # 50 Hz scans; the default 1 s window at 10 Hz holds 11).
@@ -334,8 +335,7 @@ class Tracker:
                     track = self.tracks[row]
                     measurement = measurements[col]
                     track.update(measurement)
-                    if (p.occluded_constant_velocity and measurement.occluded
-                            and not measurement.round):
+                    if p.occluded_constant_velocity and inflates_centre_noise(measurement):
                         # Its inflated centre noise leaves the acceleration unobserved.
                         track.filter.stop_accelerating()
                     assigned[col] = track
