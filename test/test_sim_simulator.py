@@ -75,6 +75,46 @@ def test_contact_depth_is_kept_when_a_grazing_obstacle_is_gone_by_the_end_of_the
     assert contact.robot_velocity == (0.0, 0.0) and contact.approach_speed == 0.0
 
 
+@pytest.mark.parametrize('seed', range(12))
+def test_contact_pre_test_finds_the_contact_an_exact_check_at_every_substep_finds(
+        make_sim, monkeypatch, seed):
+    # Fast movers (constant velocity and waypoints), boxes and cylinders around a robot driving
+    # random arcs: the first contact (substep, depth, obstacle) must not depend on the cheap
+    # bound that skips exact clearance checks far from every obstacle.
+    rng = np.random.default_rng(seed)
+    obstacles = []
+    for index in range(8):
+        position = [float(c) for c in rng.uniform(-3.0, 3.0, 2)]
+        if index % 4 == 0:
+            obstacles.append({'name': f'box_{index}', 'shape': 'box', 'position': position,
+                              'size': [float(rng.uniform(0.2, 1.0)), 0.3, 1.0],
+                              'yaw': float(rng.uniform(-3.0, 3.0))})
+        elif index % 4 == 1:
+            obstacles.append({'name': f'path_{index}', 'shape': 'cylinder', 'radius': 0.2,
+                              'speed': float(rng.uniform(0.5, 1.5)),
+                              'waypoints': [position, [0.0, 0.0], [-position[0], position[1]]]})
+        else:
+            obstacles.append({'name': f'mover_{index}', 'shape': 'cylinder', 'radius': 0.2,
+                              'position': position,
+                              'velocity': [float(c) for c in rng.uniform(-1.0, 1.0, 2)]})
+    starts = [o['waypoints'][0] if 'waypoints' in o else o['position'] for o in obstacles]
+    world = straight_world([o for o, start in zip(obstacles, starts) if np.hypot(*start) > 1.0],
+                           time_limit=20.0)
+    commands = [(float(rng.uniform(-0.2, 0.8)), float(rng.uniform(-2.0, 2.0)))
+                for _ in range(200)]
+    runs = []
+    for exact_everywhere in (False, True):
+        sim = make_sim(world)
+        if exact_everywhere:
+            monkeypatch.setattr(sim, '_may_touch', lambda t: True)
+        for command in commands:
+            if not sim.episode.running:
+                break
+            sim.step(*command)
+        runs.append((sim.episode, sim.contact, sim.pose))
+    assert runs[0] == runs[1]
+
+
 def test_speed_toward_nearest_obstacle_projects_the_robot_velocity(make_sim):
     sim = make_sim(straight_world([{'shape': 'cylinder', 'radius': 0.5, 'position': [3.0, 4.0]},
                                    {'shape': 'box', 'size': [1.0, 1.0, 1.0],

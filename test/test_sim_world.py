@@ -79,6 +79,21 @@ def test_constant_velocity_motion():
     np.testing.assert_allclose(world.obstacle_velocities(4.0), [[0.5, -0.25]])
 
 
+def test_obstacle_poses_are_each_obstacles_position_and_speeds_bound_its_motion():
+    world = world_from_dict(minimal(obstacles=[
+        {'shape': 'cylinder', 'radius': 0.3, 'position': [1.0, 2.0], 'velocity': [0.5, -0.25]},
+        {'shape': 'box', 'size': [1.0, 0.5, 1.0], 'position': [-1.3, 0.7], 'yaw': 0.4},
+        {'shape': 'cylinder', 'radius': 0.3, 'waypoints': [[0, 0], [2, 0]], 'speed': 0.7},
+        {'shape': 'cylinder', 'radius': 0.2, 'position': [0.1, 0.2], 'velocity': [0.3, 0.4]}]))
+    for t in (0.0, 0.1, 1.7, 3.3000000000000003):
+        expected = [[*obstacle.position_at(t), obstacle.yaw] for obstacle in world.obstacles]
+        assert world.obstacle_poses(t).tolist() == expected     # bit for bit
+    assert [o.peak_speed for o in world.obstacles] == [pytest.approx(math.hypot(0.5, 0.25)),
+                                                       0.0, 0.7, pytest.approx(0.5)]
+    assert world.peak_obstacle_speed == 0.7
+    assert world_from_dict(minimal()).peak_obstacle_speed == 0.0
+
+
 def test_waypoint_loop_returns_and_open_path_stops():
     square = [[0, 0], [2, 0], [2, 2], [0, 2]]
     world = world_from_dict(minimal(obstacles=[

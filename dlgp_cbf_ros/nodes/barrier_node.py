@@ -304,11 +304,13 @@ class BarrierNode(ManagedNode):
         self.field_pub.publish(msg)
 
     def _report(self, level, message, values=None):
-        status = make_status(NODE_NAME, level, message, {**(values or {}),
-                                                         **self.drops.values()})
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_pub.publish(array)
+        def build():
+            status = make_status(NODE_NAME, level, message, {**(values or {}),
+                                                             **self.drops.values()})
+            array = DiagnosticArray(status=[status])
+            array.header.stamp = self.get_clock().now().to_msg()
+            return array
+        self.publish_if_matched(self.diagnostics_pub, build)
 
 
 def main(args=None):

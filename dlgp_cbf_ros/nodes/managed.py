@@ -89,6 +89,17 @@ class ManagedNode(LifecycleNode):
         self._managed_publishers.append(publisher)
         return publisher
 
+    @staticmethod
+    def publish_if_matched(publisher, build):
+        """Build a message with ``build()`` and publish it, only while a subscription matches.
+
+        For outputs that no stage of the stack needs (diagnostics, the grids for viewers and
+        the planner): building and sending them cost about as much as the barrier and the QP
+        of a step. A subscriber that joins gets the next one (one scan later).
+        """
+        if publisher.get_subscription_count() > 0:
+            publisher.publish(build())
+
     def create_managed_subscription(self, msg_type, topic, callback, qos):
         """Create a subscription whose ``callback`` runs only while active (class docstring)."""
         def while_active(msg):

@@ -411,10 +411,11 @@ class PerceptionNode(ManagedNode):
         header = Header(stamp=msg.header.stamp, frame_id=self.params.frame_id)
         # With memory off the outputs hold this scan only (the memory grid is then M_o).
         content = result.memory or result
-        memory_grid = (result.memory.grid if result.memory is not None
-                       else result.grid * np.uint8(100))
-        self.grid_pub.publish(grid_message(header, result.geometry, result.grid * np.uint8(100)))
-        self.memory_pub.publish(grid_message(header, result.geometry, memory_grid))
+        self.publish_if_matched(self.grid_pub, lambda: grid_message(
+            header, result.geometry, result.grid * np.uint8(100)))
+        self.publish_if_matched(self.memory_pub, lambda: grid_message(
+            header, result.geometry, result.memory.grid if result.memory is not None
+            else result.grid * np.uint8(100)))
         self.cells_pub.publish(cells_message(header, content.cell_points,
                                              content.cell_velocities, content.cell_track_ids))
         self.tracks_pub.publish(tracks_message(header, content.tracks))
@@ -432,11 +433,13 @@ class PerceptionNode(ManagedNode):
 
     def report(self, level, message, stamp, values=None):
         """Publish one ``DiagnosticArray`` about the scan or odometry of ``stamp`` [s]."""
-        entries = {'stamp': float(stamp), **(values or {}), **self.drops.values()}
-        array_msg = DiagnosticArray()
-        array_msg.header.stamp = self.get_clock().now().to_msg()
-        array_msg.status = [make_status(NODE_NAME, level, message, entries)]
-        self.diagnostics_pub.publish(array_msg)
+        def build():
+            entries = {'stamp': float(stamp), **(values or {}), **self.drops.values()}
+            array_msg = DiagnosticArray()
+            array_msg.header.stamp = self.get_clock().now().to_msg()
+            array_msg.status = [make_status(NODE_NAME, level, message, entries)]
+            return array_msg
+        self.publish_if_matched(self.diagnostics_pub, build)
         if level != DiagnosticStatus.OK:
             self.get_logger().debug(message)
 

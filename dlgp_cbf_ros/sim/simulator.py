@@ -26,6 +26,8 @@ from dlgp_cbf_ros.sim.lidar import cast_rays, LidarModel, make_scan
 from dlgp_cbf_ros.sim.robot import KinematicPlant, Limits, MODELS, wrap_angle
 
 EPISODE_STATES = ('running', 'goal_reached', 'collision', 'time_limit')
+# Slack [m] of the contact pre-test against rounding: far above the 1e-15 m of the arithmetic.
+CONTACT_TEST_SLACK = 1e-6
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,9 @@ class Simulator:
         noise = faults.odom_noise
         self._fault_noise_stds = np.array([noise.position, noise.yaw, noise.velocity])
         self.steps = 0
+        # (time [s], robot position (x, y) [m], exact clearance [m]) of the last exact check.
+        self._last_clearance = None
+        self._snapshot = None       # (time [s], ObstacleSnapshot) of the last one built
         self.collided = False
         self.contact = None
         self.episode = Episode('running', 0.0, '')
@@ -210,7 +215,11 @@ class Simulator:
 
     def _check_events(self, t):
         """Update collision / goal state at time ``t``; return whether the episode still runs."""
-        clearance = self._clearance_at(t)
+        if self._may_touch(t):
+            clearance = self._clearance_at(t)
+            self._last_clearance = (t, self.pose[:2], clearance)
+        else:
+            clearance = math.inf
         if clearance <= 0.0:
             self.collided = True
             self.contact = self._contact_at(t, clearance)
@@ -220,6 +229,28 @@ class Simulator:
             self.episode = Episode('goal_reached', t, f'within {self.world.goal_tolerance} m of '
                                    f'the goal at t={t:.3f} s')
         return self.episode.running
+
+    def _may_touch(self, t):
+        """Whether the footprint can touch an obstacle at ``t``, from the last exact clearance.
+
+        Distance to a fixed shape is 1-Lipschitz in the robot position, and an obstacle's
+        surface moves at most at its speed: the clearance at ``t`` is at least the last one minus
+        the robot's displacement since and the fastest obstacle's travel. Only when that bound
+        is not positive is the exact clearance needed, so contacts are found at the same
+        substep as with an exact check at every one.
+        """
+        if self._last_clearance is None:
+            return True
+        t0, position0, clearance0 = self._last_clearance
+        bound = (clearance0 - math.dist(self.pose[:2], position0)
+                 - self.world.peak_obstacle_speed * (t - t0))
+        return bound <= CONTACT_TEST_SLACK
+
+    def _snapshot_at(self, t):
+        """Return the obstacle geometry at ``t``, built once per time (steps ask repeatedly)."""
+        if self._snapshot is None or self._snapshot[0] != t:
+            self._snapshot = (t, self.world.snapshot(t))
+        return self._snapshot[1]
 
     def _contact_at(self, t, clearance):
         """Describe the contact detected at ``t`` (before the robot is stopped)."""
@@ -239,7 +270,7 @@ class Simulator:
 
     def _nearest_surface_at(self, t):
         """Return (index, centre distance [m], closest outline point (x, y)) of the nearest one."""
-        snapshot = self.world.snapshot(t)
+        snapshot = self._snapshot_at(t)
         position = np.array(self.pose[:2])
         distances = snapshot.surface_distances(position)
         index = int(np.argmin(distances))
@@ -262,7 +293,7 @@ class Simulator:
     def _center_distance_at(self, t):
         if not self.world.obstacles:
             return math.inf
-        return float(self.world.surface_distances(np.array(self.pose[:2]), t).min())
+        return float(self._snapshot_at(t).surface_distances(np.array(self.pose[:2])).min())
 
     def _clearance_at(self, t):
         return self._center_distance_at(t) - self.robot.footprint_radius
@@ -292,7 +323,7 @@ class Simulator:
         """
         if caster == 'analytic':
             return cast_rays(self.lidar, self.sensor_origin(), self.pose[2],
-                             self.world.snapshot(self.time))
+                             self._snapshot_at(self.time))
         if caster == 'pybullet':
             distances = self.scene.cast(self.sensor_origin(), self.lidar.directions(self.pose[2]),
                                         self.lidar.range_max)

@@ -146,6 +146,13 @@ class Obstacle:
         point, _ = self._along_path(t)
         return point
 
+    @property
+    def peak_speed(self):
+        """Largest speed the centre ever has [m/s] (0 for a static obstacle)."""
+        if self.motion == 'waypoints':
+            return float(self.speed)
+        return float(math.hypot(*self.velocity))
+
     def velocity_at(self, t):
         """Centre velocity at time ``t`` [s], shape (2,) [m/s]."""
         if self.motion == 'waypoints':
@@ -314,16 +321,36 @@ class World:
                                   dtype=float).reshape(count, 2),
             heights=np.array([o.height for o in self.obstacles], dtype=float))
 
+    @cached_property
+    def peak_obstacle_speed(self):
+        """Largest speed any obstacle ever has [m/s] (0 without moving obstacles)."""
+        return max((obstacle.peak_speed for obstacle in self.obstacles), default=0.0)
+
+    @cached_property
+    def _motion_table(self):
+        # Static and constant-velocity obstacles are posed as arrays (the same floating-point
+        # operations as Obstacle.position_at, row by row); only waypoint followers need a loop.
+        motions = [obstacle.motion for obstacle in self.obstacles]
+        return dict(
+            poses=np.array([(*obstacle.position, obstacle.yaw) for obstacle in self.obstacles],
+                           dtype=float).reshape(-1, 3),
+            constant=np.flatnonzero([motion == 'velocity' for motion in motions]),
+            velocities=np.array([o.velocity for o in self.obstacles if o.motion == 'velocity'],
+                                dtype=float).reshape(-1, 2),
+            waypoints=[row for row, motion in enumerate(motions) if motion == 'waypoints'])
+
     def snapshot(self, t):
         """Return the obstacle geometry at time ``t`` [s] as an :class:`ObstacleSnapshot`."""
         return ObstacleSnapshot(centers=self.obstacle_poses(t)[:, :2], **self._fixed_geometry)
 
     def obstacle_poses(self, t):
         """Obstacle poses at time ``t`` [s]: shape (M, 3), columns x [m], y [m], yaw [rad]."""
-        poses = np.zeros((len(self.obstacles), 3))
-        for row, obstacle in enumerate(self.obstacles):
-            poses[row, :2] = obstacle.position_at(t)
-            poses[row, 2] = obstacle.yaw
+        table = self._motion_table
+        poses = table['poses'].copy()
+        constant = table['constant']
+        poses[constant, :2] += table['velocities'] * t
+        for row in table['waypoints']:
+            poses[row, :2] = self.obstacles[row].position_at(t)
         return poses
 
     def obstacle_velocities(self, t):
