@@ -99,3 +99,52 @@ def test_single_point_gives_a_minimum_circle():
 def test_malformed_points_are_rejected(points):
     with pytest.raises(ValueError):
         min_bounding_ellipse(points)
+
+
+def numpy_steps(gram, weights, tolerance, max_iterations):
+    """The iteration as numpy code (the module's before it was compiled), in place."""
+    dimension = 3.0
+    for iteration in range(max_iterations):
+        variances = gram.diagonal()
+        up = int(variances.argmax())
+        down = int(np.where(weights > 0.0, variances, np.inf).argmin())
+        gain_up = variances[up] / dimension - 1.0
+        gain_down = 1.0 - variances[down] / dimension
+        if max(gain_up, gain_down) <= tolerance:
+            return iteration
+        if gain_up >= gain_down:
+            index = up
+            step = (variances[up] - dimension) / (dimension * (variances[up] - 1.0))
+        else:
+            index = down
+            step = -min((dimension - variances[down]) / (dimension * (variances[down] - 1.0)),
+                        weights[down] / (1.0 - weights[down]))
+        ratio = step / (1.0 - step)
+        column = gram[:, index].copy()
+        gram /= 1.0 - step
+        gram -= np.multiply.outer(column, column * (
+            ratio / ((1.0 + ratio * column[index]) * (1.0 - step))))
+        weights *= 1.0 - step
+        weights[index] = max(weights[index] + step, 0.0)
+    return max_iterations
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_compiled_iteration_gives_the_numpy_iterations_bits(seed):
+    # Trajectories and campaign results are reproduced bit for bit across the change: the
+    # compiled steps must be the numpy arithmetic, operation for operation.
+    from dlgp_cbf_ros.perception.min_ellipse import _todd_yildirim_steps
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        count = int(rng.integers(3, 25))
+        points = rng.normal(size=(count, 2)) * rng.uniform(0.05, 2.0, 2)
+        lifted = np.hstack([points, np.ones((count, 1))])
+        weights = np.full(count, 1.0 / count)
+        gram = np.ascontiguousarray(lifted @ np.linalg.solve(lifted.T @ lifted / count,
+                                                             lifted.T))
+        expected_gram, expected_weights = gram.copy(), weights.copy()
+        tolerance = float(rng.choice([1e-2, 1e-4, 1e-7]))
+        expected = numpy_steps(expected_gram, expected_weights, tolerance, 1000)
+        assert _todd_yildirim_steps(gram, weights, tolerance, 1000) == expected
+        assert weights.tobytes() == expected_weights.tobytes()
+        assert gram.tobytes() == expected_gram.tobytes()

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 
@@ -114,7 +115,6 @@ def _mvee_weights(points, tolerance, max_iterations):
     """
     count = len(points)
     lifted = np.hstack([points, np.ones((count, 1))])   # (N, 3)
-    dimension = 3.0
     # Kumar-Yildirim start: weight only on the extreme points along the principal axes, so few
     # away steps are needed to clear the non-supporting hull vertices.
     _, _, axes = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
@@ -126,32 +126,61 @@ def _mvee_weights(points, tolerance, max_iterations):
     if np.linalg.cond(moment) > 1e12:
         weights[:] = 1.0 / count
         moment = lifted.T @ lifted / count
-    gram = lifted @ np.linalg.solve(moment, lifted.T)
-    for _ in range(max_iterations):
-        variances = gram.diagonal()
-        up = int(variances.argmax())
-        down = int(np.where(weights > 0.0, variances, np.inf).argmin())
-        gain_up = variances[up] / dimension - 1.0
-        gain_down = 1.0 - variances[down] / dimension
-        if max(gain_up, gain_down) <= tolerance:
-            break
+    gram = np.ascontiguousarray(lifted @ np.linalg.solve(moment, lifted.T))
+    _todd_yildirim_steps(gram, weights, float(tolerance), int(max_iterations))
+    return weights
+
+
+# Compiled: the iteration is a few hundred steps of O(N^2) arithmetic on a handful of hull
+# points, where numpy's per-call overhead (about ten calls a step) was the whole cost. IEEE
+# arithmetic (no fastmath), one scalar operation for each of the numpy version's, in its order,
+# and numpy's ties (the first extreme; NaN first) and division by zero (error_model numpy).
+@njit('int64(float64[:, ::1], float64[::1], float64, int64)', cache=True, error_model='numpy')
+def _todd_yildirim_steps(gram, weights, tolerance, max_iterations):
+    """Iterate in place on ``gram`` (N, N) and ``weights`` (N,); return the steps taken."""
+    count = weights.shape[0]
+    dimension = 3.0
+    column = np.empty(count)
+    for iteration in range(max_iterations):
+        # up: the largest variance; down: the smallest among the support points.
+        up, down = 0, 0
+        largest = gram[0, 0]
+        smallest = gram[0, 0] if weights[0] > 0.0 else np.inf
+        up_nan, down_nan = np.isnan(largest), np.isnan(smallest)
+        for i in range(1, count):
+            variance = gram[i, i]
+            if not up_nan and (np.isnan(variance) or variance > largest):
+                up, largest, up_nan = i, variance, np.isnan(variance)
+            candidate = variance if weights[i] > 0.0 else np.inf
+            if not down_nan and (np.isnan(candidate) or candidate < smallest):
+                down, smallest, down_nan = i, candidate, np.isnan(candidate)
+        gain_up = gram[up, up] / dimension - 1.0
+        gain_down = 1.0 - gram[down, down] / dimension
+        if (gain_down if gain_down > gain_up else gain_up) <= tolerance:
+            return iteration
         if gain_up >= gain_down:
             index = up
-            step = (variances[up] - dimension) / (dimension * (variances[up] - 1.0))
+            step = (gram[up, up] - dimension) / (dimension * (gram[up, up] - 1.0))
         else:
             # Away step: move weight off the least useful support point, never below zero.
             index = down
-            step = -min((dimension - variances[down]) / (dimension * (variances[down] - 1.0)),
-                        weights[down] / (1.0 - weights[down]))
+            toward = (dimension - gram[down, down]) / (dimension * (gram[down, down] - 1.0))
+            floor = weights[down] / (1.0 - weights[down])
+            step = -(floor if floor < toward else toward)
         # M' = (1 - step) M + step q q^T  =>  M'^-1 by Sherman-Morrison.
         ratio = step / (1.0 - step)
-        column = gram[:, index].copy()
-        gram /= 1.0 - step
-        gram -= np.multiply.outer(column, column * (
-            ratio / ((1.0 + ratio * column[index]) * (1.0 - step))))
-        weights *= 1.0 - step
-        weights[index] = max(weights[index] + step, 0.0)
-    return weights
+        for i in range(count):
+            column[i] = gram[i, index]
+        shrink = 1.0 - step
+        factor = ratio / ((1.0 + ratio * column[index]) * (1.0 - step))
+        for i in range(count):
+            for j in range(count):
+                gram[i, j] = gram[i, j] / shrink - column[i] * (column[j] * factor)
+        for i in range(count):
+            weights[i] *= shrink
+        grown = weights[index] + step
+        weights[index] = 0.0 if 0.0 > grown else grown
+    return max_iterations
 
 
 def min_bounding_ellipse(points, min_semi_axis=0.05, tolerance=1e-4, max_iterations=1000):

@@ -166,6 +166,7 @@ def cast_rays(model, origin, yaw, snapshot):
                               -sin_yaw * offsets[:, 0] + cos_yaw * offsets[:, 1]], axis=1)
     radii = snapshot.bounding_radii
     azimuths = model.azimuths
+    height_intervals = {}   # per obstacle height: scenes repeat a few heights many times
     for index in range(len(local_centers)):
         columns = _columns_in_view(model, local_centers[index], radii[index])
         if columns is None:
@@ -177,7 +178,10 @@ def cast_rays(model, origin, yaw, snapshot):
         else:
             enter, leave = _circle_interval(directions, local_centers[index],
                                             snapshot.half_extents[index, 0])
-        low, high = _height_interval(tan_el, origin[2], snapshot.heights[index])
+        height = float(snapshot.heights[index])
+        if height not in height_intervals:
+            height_intervals[height] = _height_interval(tan_el, origin[2], height)
+        low, high = height_intervals[height]
         start = np.maximum(np.maximum(enter[None, :], low[:, None]), 0.0)
         hit = start <= np.minimum(leave[None, :], high[:, None])
         block = horizontal[:, columns]
