@@ -151,6 +151,10 @@ PARAMETERS = (
     ParamSpec('memory_hidden_skip_background', False, 'a track hidden in the blind zone is not '
               'associated with a measurement of background cells (a hidden mover does not '
               'reappear as a long-static obstacle; needs memory_background_age > 0)'),
+    ParamSpec('memory_unobserved_frontier', False, 'also report, as remembered cells (value '
+              '50), the cells within 1.5 m of the LiDAR that no scan has proven free and that '
+              'border cells one has: the robot keeps its distance from space it never saw '
+              'empty, such as the far side of an obstacle it drives around in the blind zone'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -217,7 +221,8 @@ def pipeline_params(values):
                               round_outlines=values.memory_round_outlines,
                               hidden_lanes=values.memory_hidden_lanes,
                               footprint_radius=values.footprint_radius,
-                              hidden_skip_background=values.memory_hidden_skip_background)
+                              hidden_skip_background=values.memory_hidden_skip_background,
+                              unobserved_frontier=values.memory_unobserved_frontier)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

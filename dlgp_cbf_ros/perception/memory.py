@@ -98,6 +98,11 @@ beam through them); from then on they are remembered cells like any other, kept 
 zone until returns from beyond them refute them. Off by default: docs/perception.md, "Round
 outlines", has the measurements.
 
+What no scan ever saw is not in the memory at all, whatever its shape. With
+``unobserved_frontier`` the pipeline also reports the cells beside an obstacle that no scan has
+proven free (:mod:`~dlgp_cbf_ros.perception.unobserved`), with the lowest remembered value. Off
+by default: docs/perception.md, "Unobserved frontier", has the measurements.
+
 Each remembered cell also keeps when it was stored (first seen static since it was last not
 remembered): :meth:`ObstacleMemory.established` tells the segmentation
 (:mod:`~dlgp_cbf_ros.perception.segmentation`) which cells of a scan have been static for
@@ -164,6 +169,9 @@ class MemoryParams:
     hidden_skip_background : bool
         A track hidden in the blind zone is not associated with a measurement of background
         cells (needs ``background_age`` > 0; module docstring).
+    unobserved_frontier : bool
+        Also report, as remembered cells, the cells near the sensor that no scan has proven
+        free and that border cells one has (:mod:`~dlgp_cbf_ros.perception.unobserved`).
     """
 
     static_timeout: float = 10.0
@@ -177,6 +185,7 @@ class MemoryParams:
     hidden_lanes: bool = False
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
+    unobserved_frontier: bool = False
 
 
 def trust_value(trust):

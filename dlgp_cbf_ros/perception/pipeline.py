@@ -22,6 +22,7 @@ from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
+from dlgp_cbf_ros.perception.unobserved import ObservedSpace
 
 # Hypotheses on each side of where a hidden mover was last measured (MemoryParams.hidden_lanes):
 # 200 half a 0.1 m cell apart span 10 m, a 0.5 m/s mover's reach over the default 20 s
@@ -217,8 +218,12 @@ class PerceptionPipeline:
                              f'{self.params.cell_points!r}')
         tracker_params = self.params.tracker
         self.memory = None
+        self.observed = None
         if self.params.memory is not None:
             self.memory = ObstacleMemory(self.params.memory)
+            if self.params.memory.unobserved_frontier:
+                self.observed = ObservedSpace(
+                    footprint_radius=self.params.memory.footprint_radius)
             tracker_params = replace(tracker_params, coast_time=self.params.memory.track_timeout,
                                      coast_max_std=self.params.memory.track_max_std,
                                      blind_coast_time=self.params.memory.blind_track_timeout)
@@ -492,6 +497,7 @@ class PerceptionPipeline:
         ring_velocities = [np.zeros((len(outline), 2))]
         ring_ids = [np.full(len(outline), -1, dtype=np.int32)]
         ring_values = [np.full(len(outline), trust_value(1.0), dtype=np.uint8)]
+        coasting_cells = []
         estimates = []
         for track in coasting:
             estimate = tracker.estimate(track)
@@ -515,10 +521,19 @@ class PerceptionPipeline:
                                      occupied)
                 cell_velocities = np.tile((estimate.vx, estimate.vy), (len(cells), 1))
             occupied = np.union1d(occupied, cells)
+            coasting_cells.append(cells)
             ring_cells.append(cells)
             ring_velocities.append(cell_velocities)
             ring_ids.append(np.full(len(cells), estimate.id, dtype=np.int32))
             ring_values.append(np.full(len(cells), trust_value(trust), dtype=np.uint8))
+        if self.observed is not None:
+            # Unobserved frontier cells (unobserved module docstring): remembered, lowest trust.
+            frontier = self.observed.update(geometry, free_space, np.concatenate(
+                [seen_cells, remembered.cells, *coasting_cells]).astype(np.int64))
+            ring_cells.append(frontier)
+            ring_velocities.append(np.zeros((len(frontier), 2)))
+            ring_ids.append(np.full(len(frontier), -1, dtype=np.int32))
+            ring_values.append(np.full(len(frontier), trust_value(0.0), dtype=np.uint8))
         seen = len(occupancy.cells)
         flat = np.concatenate([occupancy.cells, remembered.cells, *ring_cells]).astype(np.int64)
         order = np.argsort(flat, kind='stable')
