@@ -366,7 +366,7 @@ class MemoryCells:
     forgotten: int
 
 
-def _reindexed(cells, old, new):
+def reindexed_cells(cells, old, new):
     """Flat indices in grid ``new`` of cells given in grid ``old``, and which lie in ``new``.
 
     Both grids lie on one odom lattice with the same resolution.
@@ -422,7 +422,7 @@ class ObstacleMemory:
         if self.geometry is None or self.geometry.resolution != geometry.resolution:
             self.records = np.zeros(0, dtype=RECORD)
         elif self.geometry != geometry:
-            cells, inside = _reindexed(self.records['cell'], self.geometry, geometry)
+            cells, inside = reindexed_cells(self.records['cell'], self.geometry, geometry)
             self.records = self.records[inside]
             self.records['cell'] = cells[inside]
             if geometry.width != self.geometry.width:
@@ -536,7 +536,7 @@ class ObstacleMemory:
                 or old.resolution != geometry.resolution):
             return np.zeros(len(cells), dtype=bool)
         # Cells outside the previous grid are not remembered, so not background.
-        previous, inside = _reindexed(cells, geometry, old)
+        previous, inside = reindexed_cells(cells, geometry, old)
         positions, found = _find(self.records['cell'], previous)
         found &= inside
         established = np.zeros(len(cells), dtype=bool)

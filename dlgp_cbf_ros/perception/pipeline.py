@@ -497,7 +497,6 @@ class PerceptionPipeline:
         ring_velocities = [np.zeros((len(outline), 2))]
         ring_ids = [np.full(len(outline), -1, dtype=np.int32)]
         ring_values = [np.full(len(outline), trust_value(1.0), dtype=np.uint8)]
-        coasting_cells = []
         estimates = []
         for track in coasting:
             estimate = tracker.estimate(track)
@@ -521,15 +520,15 @@ class PerceptionPipeline:
                                      occupied)
                 cell_velocities = np.tile((estimate.vx, estimate.vy), (len(cells), 1))
             occupied = np.union1d(occupied, cells)
-            coasting_cells.append(cells)
             ring_cells.append(cells)
             ring_velocities.append(cell_velocities)
             ring_ids.append(np.full(len(cells), estimate.id, dtype=np.int32))
             ring_values.append(np.full(len(cells), trust_value(trust), dtype=np.uint8))
         if self.observed is not None:
             # Unobserved frontier cells (unobserved module docstring): remembered, lowest trust.
+            # ring_cells holds the outline (in seen_cells already) and the coasting movers.
             frontier = self.observed.update(geometry, free_space, np.concatenate(
-                [seen_cells, remembered.cells, *coasting_cells]).astype(np.int64))
+                [seen_cells, remembered.cells, *ring_cells]).astype(np.int64))
             ring_cells.append(frontier)
             ring_velocities.append(np.zeros((len(frontier), 2)))
             ring_ids.append(np.full(len(frontier), -1, dtype=np.int32))

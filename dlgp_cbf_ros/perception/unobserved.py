@@ -20,6 +20,13 @@ them is tracked); cells leaving the grid are.
 import math
 
 import numpy as np
+from scipy import ndimage
+
+from dlgp_cbf_ros.perception.memory import reindexed_cells
+from dlgp_cbf_ros.perception.segmentation import EIGHT_CONNECTED
+
+# A cell's side neighbours (and itself): beside an observed cell means sharing a side with it.
+FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
 
 class ObservedSpace:
@@ -54,14 +61,8 @@ class ObservedSpace:
         self.observed = np.zeros((geometry.height, geometry.width), dtype=bool)
         if old is None or old.resolution != geometry.resolution:
             return False
-        dc = int(round((geometry.origin_x - old.origin_x) / geometry.resolution))
-        dr = int(round((geometry.origin_y - old.origin_y) / geometry.resolution))
-        # new[r, c] = old[r + dr, c + dc] where both exist.
-        rows = slice(max(0, -dr), min(geometry.height, old.height - dr))
-        cols = slice(max(0, -dc), min(geometry.width, old.width - dc))
-        if rows.start < rows.stop and cols.start < cols.stop:
-            self.observed[rows, cols] = previous[rows.start + dr:rows.stop + dr,
-                                                 cols.start + dc:cols.stop + dc]
+        cells, inside = reindexed_cells(np.flatnonzero(previous), old, geometry)
+        self.observed.ravel()[cells[inside]] = True
         return True
 
     def update(self, geometry, free_space, occupied):
@@ -112,9 +113,7 @@ class ObservedSpace:
             proven = (free_space.visible_free(centres, radii)
                       | free_space.returned_beyond(centres, radii))
             window[rows[proven], cols[proven]] = True
-        padded = np.pad(window, 1)
-        beside_observed = (padded[:-2, 1:-1] | padded[2:, 1:-1]
-                           | padded[1:-1, :-2] | padded[1:-1, 2:])
+        beside_observed = ndimage.binary_dilation(window, FOUR_CONNECTED)
         # Only beside an obstacle: an unobserved cell with open space behind it can never be
         # proven free once it is in the blind zone (no return proves nothing there), and the
         # robot would wait in front of it for ever.
@@ -122,11 +121,7 @@ class ObservedSpace:
         rows, cols = np.divmod(np.asarray(occupied, dtype=np.int64), geometry.width)
         inside = (rows >= row0) & (rows < row1) & (cols >= col0) & (cols < col1)
         solid[rows[inside] - row0, cols[inside] - col0] = True
-        padded = np.pad(solid, 1)
-        beside_solid = np.zeros_like(window)
-        for dr in range(3):
-            for dc in range(3):
-                beside_solid |= padded[dr:dr + window.shape[0], dc:dc + window.shape[1]]
+        beside_solid = ndimage.binary_dilation(solid, EIGHT_CONNECTED)
         frontier_rows, frontier_cols = np.nonzero(~window & ~solid & beside_observed
                                                   & beside_solid
                                                   & (distance <= self.report_radius))
