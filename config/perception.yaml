@@ -50,9 +50,10 @@ perception_node:
     memory_track_max_std: 0.5
     # A coasting mover hidden in the blind zone is kept this long (docs/perception.md); 0: off.
     memory_blind_track_timeout: 20.0
-    # Remember the whole outline of static circles (docs/perception.md, Round outlines): success
-    # 270 -> 280 of 325 with DLGP-CBF+, at fault 20 -> 21; not measured with the other methods.
-    memory_round_outlines: false
+    # Remember the whole outline of static circles (docs/perception.md, Round outlines): with
+    # DLGP-CBF+ at-fault collisions 24 -> 17 of 325 worlds (static 10 -> 2); no measurable
+    # change for the other methods (2026-12-24).
+    memory_round_outlines: true
     # Report a hidden mover's whole lane, not only its prediction (docs/perception.md, Hidden
     # lanes).
     memory_hidden_lanes: false

@@ -430,16 +430,16 @@ def test_reach_is_the_smallest_free_range_of_the_beams_through_each_disc(field_o
 def test_round_outlines_remember_the_side_of_a_post_the_scans_never_showed():
     # Driving past a post (surface 0.25 m from the path) the LiDAR sees its side facing the
     # start; the quadrant the robot's flank meets last (towards +x) is behind the visible rim
-    # until the post is in the 0.9 m blind zone. With round_outlines the fitted circle's
-    # outline is remembered there too, its points on the fitted rim (within the fit's error
-    # of the true outline, not at the cell centres) and nowhere in the free space.
+    # until the post is in the 0.9 m blind zone. With round_outlines (the default) the fitted
+    # circle's outline is remembered there too, its points on the fitted rim (within the fit's
+    # error of the true outline, not at the cell centres) and nowhere in the free space.
     post = Circle((2.5, 0.55), 0.3)
     unseen_side = np.array(post.start) + 0.3 * np.array([math.cos(-math.pi / 3),
                                                          math.sin(-math.pi / 3)])
     scenes = approach([post], distance=2.9, duration=7.0)
-    plain = list(run(scenes))[-1][2].memory
-    completed = list(run(scenes, PerceptionParams(memory=MemoryParams(round_outlines=True))))
-    memory = completed[-1][2].memory
+    without = PerceptionParams(memory=MemoryParams(round_outlines=False))
+    plain = list(run(scenes, without))[-1][2].memory
+    memory = list(run(scenes))[-1][2].memory
     assert len(cells_near(plain.cell_points, unseen_side, 0.08)) == 0
     assert len(cells_near(memory.cell_points, unseen_side, 0.08)) >= 1
     near = np.hypot(*(memory.cell_points - post.start).T) <= 0.5
@@ -455,7 +455,7 @@ def test_round_outline_cells_a_beam_passes_through_are_not_remembered():
     # beyond it.
     shapes = [Circle((2.0, 0.0), 0.3), Wall((3.5, -2.0), (3.5, 2.0))]
     pose = (0.0, 0.0, 0.0)
-    pipeline = PerceptionPipeline(PerceptionParams(memory=MemoryParams(round_outlines=True)))
+    pipeline = PerceptionPipeline()
     rng = np.random.default_rng(0)
     for k in range(20):
         ranges = blinded(render(shapes, pose, k * PERIOD, rng), math.inf)

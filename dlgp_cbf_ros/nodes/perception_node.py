@@ -137,7 +137,7 @@ PARAMETERS = (
               'from beyond its core '
               'is kept this long unseen instead of memory_track_timeout, whatever its '
               'covariance (0: off)', 0.0, 600.0, unit='s'),
-    ParamSpec('memory_round_outlines', False, 'remember the whole outline of a static obstacle '
+    ParamSpec('memory_round_outlines', True, 'remember the whole outline of a static obstacle '
               'measured as a circle, not only the cells seen (the side the robot passes is '
               'seen at a grazing angle, if at all), except cells a beam of the scan proves '
               'free'),

@@ -95,8 +95,9 @@ outline of every track measured as a circle in this scan (the shape-aware centre
 reported static until its velocity test has evidence) are stored as if seen, at the nearest
 point of the fitted circle, except those this scan proves free (visible and passed by every
 beam through them); from then on they are remembered cells like any other, kept in the blind
-zone until returns from beyond them refute them. Off by default: docs/perception.md, "Round
-outlines", has the measurements.
+zone until returns from beyond them refute them. On by default since 2026-12-24 (DLGP-CBF+:
+static at-fault contacts 10 -> 2 over 325 worlds, the other methods unchanged within noise):
+docs/perception.md, "Round outlines", has the measurements.
 
 What no scan ever saw is not in the memory at all, whatever its shape. With
 ``unobserved_frontier`` the pipeline also reports the cells beside an obstacle that no scan has
@@ -181,7 +182,7 @@ class MemoryParams:
     track_max_std: float = 0.5
     background_age: float = 1.0
     blind_track_timeout: float = 20.0
-    round_outlines: bool = False
+    round_outlines: bool = True
     hidden_lanes: bool = False
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
