@@ -8,7 +8,7 @@ import pytest
 
 from dlgp_cbf_ros.perception.grid import robot_centred_geometry
 from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryParams,
-                                            ObstacleMemory)
+                                            ObstacleMemory, outline_cells)
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
 from perception_scenes import beam_angles, BEAMS, Circle, RANGE_MAX, render, Wall
 
@@ -330,6 +330,22 @@ def test_memory_off_reports_no_coasting_track_and_no_remembered_cell():
               for k in range(25)]
     for _, _, result in run(scenes, PerceptionParams(memory=None)):
         assert result.memory is None and result.status.coasting_tracks == 0
+
+
+def test_outlines_rasterised_together_are_each_outline_rasterised_alone():
+    # Several ellipses in one pass (round outlines of a scan) give each one's own cells, in
+    # ellipse order, and drop the parts outside the grid.
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 4.0)
+    rng = np.random.default_rng(3)
+    centres = rng.uniform(-2.5, 2.5, (6, 2))
+    a = rng.uniform(0.05, 0.8, 6)
+    b, theta = a * rng.uniform(0.3, 1.0, 6), rng.uniform(-math.pi, math.pi, 6)
+    cells, owner = outline_cells(geometry, centres, a, b, theta)
+    for k in range(6):
+        alone = ellipse_cells(geometry, centres[k], a[k], b[k], theta[k])
+        assert np.array_equal(cells[owner == k], alone)
+        assert np.all(alone < geometry.width * geometry.height)
+    assert np.all(np.diff(owner) >= 0) and len(set(owner)) > 1
 
 
 def test_ellipse_cells_cover_the_outline():

@@ -380,7 +380,7 @@ def reindexed_cells(cells, old, new):
     return rows * new.width + cols, inside
 
 
-def _find(sorted_cells, cells):
+def find_sorted(sorted_cells, cells):
     """Positions of ``cells`` in the sorted array ``sorted_cells``, and which are there."""
     positions = np.searchsorted(sorted_cells, cells)
     found = positions < len(sorted_cells)
@@ -474,13 +474,13 @@ class ObstacleMemory:
         # A background cell stays background: it has been static for background_age, and a
         # mover touching it (one cluster with it, reported moving) must not turn a wall into
         # foreground, where it would stay merged with the mover.
-        _, static = _find(seen_static, seen_cells)
-        positions, found = _find(records['cell'], seen_cells[~static])
+        _, static = find_sorted(seen_static, seen_cells)
+        positions, found = find_sorted(records['cell'], seen_cells[~static])
         covered = positions[found]
         since = records['stored_since']
         since[covered[~self._aged(since[covered], stamp)]] = stamp
         # This scan's static cells: the remembered ones are refreshed, the others stored.
-        positions, found = _find(records['cell'], seen_static)
+        positions, found = find_sorted(records['cell'], seen_static)
         refreshed = positions[found]
         records['seen_time'][refreshed] = stamp
         records['travel'][refreshed] = 0.0
@@ -490,7 +490,7 @@ class ObstacleMemory:
         stored['seen_time'] = stored['stored_since'] = stamp
         records = np.insert(records, positions[~found], stored)
         # The remembered cells not seen in this scan: blind, cleared or decaying.
-        _, seen = _find(seen_cells, records['cell'])
+        _, seen = find_sorted(seen_cells, records['cell'])
         unseen = records[~seen]
         cells = unseen['cell']
         centres = geometry.centres(cells)
@@ -538,7 +538,7 @@ class ObstacleMemory:
             return np.zeros(len(cells), dtype=bool)
         # Cells outside the previous grid are not remembered, so not background.
         previous, inside = reindexed_cells(cells, geometry, old)
-        positions, found = _find(self.records['cell'], previous)
+        positions, found = find_sorted(self.records['cell'], previous)
         found &= inside
         established = np.zeros(len(cells), dtype=bool)
         established[found] = self._aged(self.records['stored_since'][positions[found]], stamp)
@@ -565,11 +565,47 @@ def ellipse_cells(geometry, centre, a, b, theta):
     theta : float
         Orientation of the ``a`` axis [rad].
     """
+    return outline_cells(geometry, [centre], [a], [b], [theta])[0]
+
+
+def outline_cells(geometry, centres, a, b, theta):
+    """Cells on the outlines of K ellipses, each as :func:`ellipse_cells` gives them.
+
+    One pass over all outlines: a scan has several to rasterise, and per-call numpy overhead,
+    not arithmetic, is what one costs.
+
+    Parameters
+    ----------
+    geometry : GridGeometry
+    centres : array_like, shape (K, 2)
+        Ellipse centres in ``odom`` [m].
+    a, b, theta : array_like, shape (K,)
+        Semi-axes [m] and orientations of the ``a`` axes [rad].
+
+    Returns
+    -------
+    cells : numpy.ndarray, shape (N,), int64
+        Each ellipse's cells, sorted and unique, ellipse after ellipse.
+    owner : numpy.ndarray, shape (N,), int64
+        Index of the ellipse of each cell.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 2)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     # Outline samples at most half a cell apart along the arc: no cell on it is skipped.
-    count = max(8, int(math.ceil(2.0 * math.pi * max(a, b) / (0.5 * geometry.resolution))))
-    phase = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
-    cos, sin = math.cos(theta), math.sin(theta)
-    u, v = a * np.cos(phase), b * np.sin(phase)
-    points = np.column_stack([centre[0] + cos * u - sin * v, centre[1] + sin * u + cos * v])
+    counts = [max(8, int(math.ceil(2.0 * math.pi * max(ak, bk) / (0.5 * geometry.resolution))))
+              for ak, bk in zip(a, b)]
+    sample_owner = np.repeat(np.arange(len(counts)), counts)
+    # np.linspace(0, 2 pi, count, endpoint=False), element for element.
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    index = np.arange(len(sample_owner)) - first[sample_owner]
+    phase = index * np.repeat([2.0 * math.pi / count for count in counts], counts)
+    cos = np.repeat([math.cos(angle) for angle in theta], counts)
+    sin = np.repeat([math.sin(angle) for angle in theta], counts)
+    u, v = a[sample_owner] * np.cos(phase), b[sample_owner] * np.sin(phase)
+    points = np.column_stack([centres[sample_owner, 0] + cos * u - sin * v,
+                              centres[sample_owner, 1] + sin * u + cos * v])
     rows, cols, inside = geometry.cell_of(points)
-    return np.unique(rows[inside] * geometry.width + cols[inside])
+    size = geometry.width * geometry.height
+    keys = np.unique(sample_owner[inside] * size + rows[inside] * geometry.width + cols[inside])
+    owner, cells = np.divmod(keys, size)
+    return cells, owner

@@ -16,8 +16,9 @@ import numpy as np
 from dlgp_cbf_ros.perception.clustering import cluster_cells
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
 from dlgp_cbf_ros.perception.measurement import measure_cluster, ShapeParams
-from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace, MemoryParams,
-                                            ObstacleMemory, SEEN, trust_value)
+from dlgp_cbf_ros.perception.memory import (ellipse_cells, find_sorted, FreeSpace,
+                                            MemoryParams, ObstacleMemory, outline_cells, SEEN,
+                                            trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
@@ -350,20 +351,18 @@ class PerceptionPipeline:
         """
         if not circles:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        cells, centres, points = [], [], []
-        for measurement in circles:
-            centre = np.array([measurement.ellipse.cx, measurement.ellipse.cy])
-            radius = measurement.rim_radius
-            ring = ellipse_cells(geometry, centre, radius, radius, 0.0)
-            ring_centres = geometry.centres(ring)
-            offsets = ring_centres - centre
-            cells.append(ring)
-            centres.append(ring_centres)
-            points.append(centre + radius * offsets / np.hypot(*offsets.T)[:, None])
-        cells, first = np.unique(np.concatenate(cells), return_index=True)
-        keep = ~np.isin(cells, seen)
-        cells = cells[keep]
-        centres, points = np.concatenate(centres)[first][keep], np.concatenate(points)[first][keep]
+        circle_centres = np.array([[m.ellipse.cx, m.ellipse.cy] for m in circles])
+        radii = np.array([m.rim_radius for m in circles])
+        rings, owner = outline_cells(geometry, circle_centres, radii, radii,
+                                     np.zeros(len(circles)))
+        cells, first = np.unique(rings, return_index=True)
+        _, in_scan = find_sorted(seen, cells)
+        keep = ~in_scan
+        cells, owner = cells[keep], owner[first[keep]]
+        centres = geometry.centres(cells)
+        offsets = centres - circle_centres[owner]
+        points = (circle_centres[owner]
+                  + radii[owner, None] * offsets / np.hypot(*offsets.T)[:, None])
         half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
         keep = ~free_space.visible_free(centres, half)
         return cells[keep], points[keep]
