@@ -407,12 +407,12 @@ class PerceptionPipeline:
         hypothesis whose outline holds the cell, the first one for a cell on several (the
         prediction, which moves, comes first).
         """
-        cells = [ellipse_cells(geometry, centre, estimate.a, estimate.b, estimate.theta)
-                 for centre in centres]
-        if not cells:
+        if not len(centres):
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        owner = np.repeat(np.arange(len(cells)), [len(c) for c in cells])
-        flat, first = np.unique(np.concatenate(cells), return_index=True)
+        count = len(centres)
+        cells, owner = outline_cells(geometry, centres, np.full(count, estimate.a),
+                                     np.full(count, estimate.b), np.full(count, estimate.theta))
+        flat, first = np.unique(cells, return_index=True)
         keep = ~np.isin(flat, occupied)
         return flat[keep], velocities[owner[first[keep]]]
 
