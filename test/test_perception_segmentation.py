@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from dlgp_cbf_ros.perception.grid import robot_centred_geometry
-from dlgp_cbf_ros.perception.memory import MemoryParams, ObstacleMemory
+from dlgp_cbf_ros.perception.memory import FreeSpace, MemoryParams, ObstacleMemory
 from dlgp_cbf_ros.perception.pipeline import PerceptionParams, PerceptionPipeline
 from dlgp_cbf_ros.perception.segmentation import background_cells
-from perception_scenes import beam_angles, Circle, RANGE_MAX, RANGE_MIN, render, Wall
+from perception_scenes import beam_angles, BEAMS, Circle, RANGE_MAX, RANGE_MIN, render, Wall
 
 PERIOD = 0.1
 WALL = Wall((-2.0, 1.5), (2.0, 1.5))       # 4 m: too long to track, as a corridor wall
@@ -38,18 +38,10 @@ def test_a_cell_is_background_after_the_age_unless_a_mover_covers_it_before():
     memory = ObstacleMemory(MemoryParams(background_age=1.0))
     cells = flat(geometry, [(10, 10), (10, 11), (10, 12)])
 
-    class Nothing:
-        sensor_xy = np.zeros(2)
-        range_min = 0.1
-
-        def returned_beyond(self, points, half):
-            return np.zeros(len(points), dtype=bool)
-
-        def visible_free(self, points, half):
-            return np.zeros(len(points), dtype=bool)
-
-        def block(self, points, half):
-            pass
+    def nothing():
+        """A scan whose beams all read NaN: they prove nothing free."""
+        return FreeSpace(np.full(BEAMS, np.nan), beam_angles(), (0.0, 0.0, 0.0), RANGE_MIN,
+                         RANGE_MAX)
 
     for k in range(16):
         t = k * PERIOD
@@ -58,7 +50,7 @@ def test_a_cell_is_background_after_the_age_unless_a_mover_covers_it_before():
         static = cells if k < 5 else cells[:2] if k < 12 else cells[:1]
         if k >= 9:
             assert list(memory.established(geometry, cells, t)) == [k >= 10, k >= 10, False]
-        memory.update(geometry, static, cells, Nothing(), (0.0, 0.0, 0.0), t)
+        memory.update(geometry, static, cells, nothing(), (0.0, 0.0, 0.0), t)
     assert not np.any(ObstacleMemory(MemoryParams(background_age=0.0)).established(
         geometry, cells, 5.0))
     with pytest.raises(ValueError, match='background_age'):

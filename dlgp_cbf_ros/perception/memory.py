@@ -118,6 +118,7 @@ is in the memory, hence >= 50 (occupied by the usual threshold).
 from dataclasses import dataclass
 import math
 
+from numba import from_dtype, njit, types
 import numpy as np
 
 SEEN = 100
@@ -234,58 +235,21 @@ class FreeSpace:
         free[np.isposinf(ranges)] = range_max
         self.free = free
 
-    def _windows(self, points, half_sizes):
-        """Beam index windows ``[lo, hi]`` (unwrapped), ranges and validity of discs."""
-        offsets = points - self.sensor_xy
-        rho = np.hypot(offsets[:, 0], offsets[:, 1])
-        bearing = np.mod(np.arctan2(offsets[:, 1], offsets[:, 0]) - self.start, 2.0 * math.pi)
-        centre = bearing / self.increment
-        with np.errstate(divide='ignore', invalid='ignore'):
-            spread = np.arcsin(np.minimum(half_sizes / rho, 1.0)) / self.increment
-        lo = np.ceil(centre - spread).astype(np.int64)
-        hi = np.floor(centre + spread).astype(np.int64)
-        narrow = lo > hi
-        lo[narrow] = hi[narrow] = np.rint(centre[narrow]).astype(np.int64)
-        if self.wraps:
-            # Bearings are in [0, 2 pi): a window starting below 0 is moved up one turn, so
-            # every window lies in the doubled beam array [0, 2K).
-            shift = np.where(lo < 0, self.count, 0)
-            lo, hi = lo + shift, np.minimum(hi + shift, lo + shift + self.count - 1)
-            valid = np.ones(len(points), dtype=bool)
-        else:
-            valid = (lo >= 0) & (hi < self.count)
-            lo, hi = np.clip(lo, 0, self.count - 1), np.clip(hi, 0, self.count - 1)
-        return lo, hi, rho, valid & (rho > half_sizes)
+    def _discs(self, points, half_sizes):
+        """``points`` (N, 2) and ``half_sizes`` (N,) as the kernels take them."""
+        return (np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
+                np.ascontiguousarray(half_sizes, dtype=float).reshape(-1))
 
     def block(self, points, half_sizes):
         """Mark the beams through discs (centres (N, 2) [m], radii (N,) [m]) as proving nothing."""
         if self.count < 2 or len(points) == 0:
             return
-        lo, hi, _, valid = self._windows(points, half_sizes)
-        lo, hi = lo[valid], hi[valid]
-        span = 2 * self.count if self.wraps else self.count
-        steps = np.zeros(span + 1, dtype=np.int64)
-        np.add.at(steps, lo, 1)
-        np.add.at(steps, hi + 1, -1)
-        covered = np.cumsum(steps[:-1]) > 0
-        if self.wraps:
-            covered = covered[:self.count] | covered[self.count:]
-        self.free[covered] = 0.0
+        _clear_windows(self.free, *self._discs(points, half_sizes), *self._frame())
 
-    def _minimum(self, per_beam, lo, hi):
-        """Smallest of ``per_beam`` (K,) over each window of beams ``lo..hi`` (unwrapped)."""
-        values = np.concatenate([per_beam, per_beam, [np.inf]] if self.wraps
-                                else [per_beam, [np.inf]])
-        # One reduceat over the windows sorted by start: the even segments are the windows, the
-        # odd ones the stretches between them, so the work is O(N log N + K) however the
-        # windows overlap (the appended inf makes hi + 1 a valid index).
-        order = np.argsort(lo, kind='stable')
-        bounds = np.empty(2 * len(lo), dtype=np.int64)
-        bounds[0::2] = lo[order]
-        bounds[1::2] = hi[order] + 1
-        result = np.empty(len(lo))
-        result[order] = np.minimum.reduceat(values, bounds)[0::2]
-        return result
+    def _frame(self):
+        """Sensor position, first beam's bearing, increment and wrap, as the kernels take them."""
+        return (float(self.sensor_xy[0]), float(self.sensor_xy[1]), self.start, self.increment,
+                bool(self.wraps))
 
     def reach(self, points, half_sizes):
         """How far the beams through each disc are known free, where that can tell anything.
@@ -306,14 +270,10 @@ class FreeSpace:
         rho : numpy.ndarray, shape (N,)
             Range of the disc centres [m].
         """
-        reach = np.zeros(len(points))
+        points, half_sizes = self._discs(points, half_sizes)
         if self.count < 2 or len(points) == 0:
-            return reach, np.hypot(*(np.reshape(points, (-1, 2)) - self.sensor_xy).T)
-        lo, hi, rho, valid = self._windows(points, half_sizes)
-        eligible = valid & (rho - half_sizes >= self.range_min)
-        if np.any(eligible):
-            reach[eligible] = self._minimum(self.free, lo[eligible], hi[eligible])
-        return reach, rho
+            return np.zeros(len(points)), np.hypot(*(points - self.sensor_xy).T)
+        return _window_minimum(self.free, points, half_sizes, *self._frame(), self.range_min)
 
     def visible_free(self, points, half_sizes):
         """Whether each disc is wholly in the valid range and every beam through it passed it.
@@ -330,14 +290,96 @@ class FreeSpace:
         :meth:`reach`, returns a bool array (N,). False for a disc containing the sensor or
         outside the field of view.
         """
-        refuted = np.zeros(len(points), dtype=bool)
+        points, half_sizes = self._discs(points, half_sizes)
         if self.count < 2 or len(points) == 0:
-            return refuted
-        lo, hi, rho, valid = self._windows(points, half_sizes)
-        if np.any(valid):
-            beyond = self._minimum(self.returned, lo[valid], hi[valid])
-            refuted[valid] = beyond > rho[valid] + half_sizes[valid]
-        return refuted
+            return np.zeros(len(points), dtype=bool)
+        beyond, rho = _window_minimum(self.returned, points, half_sizes, *self._frame(),
+                                      -math.inf)
+        return beyond > rho + half_sizes
+
+
+# The beam queries are compiled: a scan asks several, of tens to hundreds of discs each, and the
+# numpy version's few dozen calls per query cost 0.1 ms of overhead against microseconds of
+# arithmetic. The same IEEE operations in the same order as numpy's, no fastmath.
+@njit('Tuple((int64, int64, boolean, float64))(float64, float64, float64, float64, float64,'
+      ' float64, float64, int64, boolean)', cache=True)
+def _beam_window(x, y, radius, sensor_x, sensor_y, start, increment, count, wraps):
+    """Beams ``lo..hi`` through a disc, its validity and its range ``rho`` [m].
+
+    ``lo..hi`` is unwrapped: beam ``j`` is ``j mod count``.
+
+    A disc of radius ``r`` at range ``rho`` and bearing ``phi`` (from the first beam) covers the
+    beams ``ceil((phi - s) / increment) .. floor((phi + s) / increment)``, ``s = asin(r / rho)``
+    (the nearest beam if none falls inside). With a wrapping scan, bearings are in [0, 2 pi) and
+    a window starting below 0 is moved up one turn, so every window lies in [0, 2 count).
+    Otherwise a window reaching outside the scan is invalid. A disc containing the sensor
+    (``rho <= r``) is invalid.
+    """
+    dx, dy = x - sensor_x, y - sensor_y
+    rho = np.hypot(dx, dy)
+    if not rho > radius:
+        return 0, 0, False, rho
+    centre = np.mod(np.arctan2(dy, dx) - start, 2.0 * math.pi) / increment
+    spread = np.arcsin(min(radius / rho, 1.0)) / increment
+    first, last = np.ceil(centre - spread), np.floor(centre + spread)
+    if first > last:
+        first = last = np.rint(centre)
+    lo, hi = int(first), int(last)
+    if wraps:
+        if lo < 0:
+            lo, hi = lo + count, hi + count
+        return lo, min(hi, lo + count - 1), True, rho
+    return (min(max(lo, 0), count - 1), min(max(hi, 0), count - 1), lo >= 0 and hi < count,
+            rho)
+
+
+@njit('float64(float64[::1], int64, int64)', cache=True)
+def _smallest(per_beam, lo, hi):
+    """Smallest of ``per_beam`` (K,) over the beams ``lo..hi`` (unwrapped, mod K)."""
+    smallest = np.inf
+    for beam in range(lo, hi + 1):
+        smallest = min(smallest, per_beam[beam % per_beam.shape[0]])
+    return smallest
+
+
+@njit('void(float64[::1], int64, int64)', cache=True)
+def _clear(per_beam, lo, hi):
+    """Set ``per_beam`` (K,) to 0 on the beams ``lo..hi`` (unwrapped, mod K)."""
+    for beam in range(lo, hi + 1):
+        per_beam[beam % per_beam.shape[0]] = 0.0
+
+
+@njit('Tuple((float64[::1], float64[::1]))(float64[::1], float64[:, ::1], float64[::1], float64,'
+      ' float64, float64, float64, boolean, float64)', cache=True)
+def _window_minimum(per_beam, points, half_sizes, sensor_x, sensor_y, start, increment, wraps,
+                    nearest):
+    """Smallest of ``per_beam`` (K,) over the beams through each disc, and the discs' ranges.
+
+    0 for an invalid disc (:func:`_beam_window`) and for one nearer than ``nearest`` [m] (its
+    near edge, ``rho - r``).
+    """
+    count = per_beam.shape[0]
+    smallest = np.zeros(points.shape[0])
+    rho = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        lo, hi, valid, rho[i] = _beam_window(points[i, 0], points[i, 1], half_sizes[i],
+                                             sensor_x, sensor_y, start, increment, count, wraps)
+        if not (valid and rho[i] - half_sizes[i] >= nearest):
+            continue
+        smallest[i] = _smallest(per_beam, lo, hi)
+    return smallest, rho
+
+
+@njit('void(float64[::1], float64[:, ::1], float64[::1], float64, float64, float64, float64,'
+      ' boolean)', cache=True)
+def _clear_windows(per_beam, points, half_sizes, sensor_x, sensor_y, start, increment, wraps):
+    """Set ``per_beam`` (K,) to 0 on the beams through every valid disc (:func:`_beam_window`)."""
+    count = per_beam.shape[0]
+    for i in range(points.shape[0]):
+        lo, hi, valid, _ = _beam_window(points[i, 0], points[i, 1], half_sizes[i], sensor_x,
+                                        sensor_y, start, increment, count, wraps)
+        if valid:
+            _clear(per_beam, lo, hi)
 
 
 @dataclass(frozen=True)
@@ -395,6 +437,134 @@ RECORD = np.dtype([('cell', np.int64), ('seen_time', float), ('stored_since', fl
                    ('travel', float), ('point', float, (2,))])
 
 
+RECORD_TYPE = from_dtype(RECORD)
+
+
+@njit(types.void(types.int64, types.float64, types.float64, types.float64, types.int64,
+                 types.float64, types.float64, types.float64[::1], types.float64[::1],
+                 types.int64), cache=True)
+def _locate(cell, resolution, origin_x, origin_y, width, sensor_x, sensor_y, centre, rho, slot):
+    """Write the centre of ``cell`` [m] into ``centre`` (2,), its range [m] into ``rho[slot]``.
+
+    As :meth:`GridGeometry.centres` computes it.
+    """
+    centre[0] = origin_x + (cell % width + 0.5) * resolution
+    centre[1] = origin_y + (cell // width + 0.5) * resolution
+    rho[slot] = np.hypot(centre[0] - sensor_x, centre[1] - sensor_y)
+
+
+@njit(types.UniTuple(types.int64, 5)(
+    RECORD_TYPE[::1], types.int64[::1], types.float64[:, ::1], types.int64[::1],
+    types.float64, types.float64, types.float64, types.float64[::1],
+    types.float64, types.float64, types.float64, types.int64,
+    types.float64[::1], types.float64[::1], types.float64, types.float64, types.float64,
+    types.float64, types.boolean, types.float64,
+    RECORD_TYPE[::1], types.int64[::1], types.float64[:, ::1], types.float64[::1]), cache=True)
+def _update_records(records, seen_static, static_points, seen_cells, stamp, path, turn, bounds,
+                    resolution, origin_x, origin_y, width, free, returned, sensor_x, sensor_y,
+                    start, increment, wraps, range_min, updated, kept_cells, kept_points,
+                    kept_trust):
+    """:meth:`ObstacleMemory.update` on the records, once they are on this scan's grid.
+
+    ``bounds`` holds ``static_timeout``, ``blind_timeout``, ``max_travel``, ``background_age``.
+    Writes the new records into ``updated`` (room for ``len(records) + len(seen_static)``) and
+    the remembered cells not in ``seen_cells`` into ``kept_*`` (room for the same); blocks the
+    beams through the blind ones in ``free``. Returns the number of records, of kept cells, of
+    those in the blind zone, of cells cleared and of cells forgotten.
+    """
+    static_timeout, blind_timeout, max_travel, background_age = bounds
+    half = resolution / math.sqrt(2.0)
+    count = free.shape[0]
+    # Merge the records and this scan's cells, all sorted by cell. Every record's travel since
+    # it was last seen grows by the step's: the path plus the turn times the module docstring's
+    # lever (the cell's range, at most range_min). Static cells are refreshed or stored; a
+    # record under a mover has its clock restarted; the records not in seen_cells are kept for
+    # the evidence below.
+    capacity = updated.shape[0]
+    unseen = np.empty(capacity, dtype=np.int64)
+    centres = np.empty((capacity, 2))
+    rho = np.empty(capacity)
+    unseen_count = size = old = static = seen = 0
+    while (old < records.shape[0] or static < seen_static.shape[0]
+           or seen < seen_cells.shape[0]):
+        cell = min(records[old].cell if old < records.shape[0] else np.iinfo(np.int64).max,
+                   seen_static[static] if static < seen_static.shape[0]
+                   else np.iinfo(np.int64).max,
+                   seen_cells[seen] if seen < seen_cells.shape[0] else np.iinfo(np.int64).max)
+        is_record = old < records.shape[0] and records[old].cell == cell
+        is_static = static < seen_static.shape[0] and seen_static[static] == cell
+        is_seen = seen < seen_cells.shape[0] and seen_cells[seen] == cell
+        old, static, seen = old + is_record, static + is_static, seen + is_seen
+        if not (is_record or is_static):
+            continue
+        _locate(cell, resolution, origin_x, origin_y, width, sensor_x, sensor_y,
+                centres[unseen_count], rho, unseen_count)
+        if is_record:
+            updated[size] = records[old - 1]
+            updated[size].travel += path + min(rho[unseen_count], range_min) * turn
+        if is_static:
+            if not is_record:
+                updated[size].cell = cell
+                updated[size].stored_since = stamp
+            updated[size].seen_time = stamp
+            updated[size].travel = 0.0
+            updated[size].point[0] = static_points[static - 1, 0]
+            updated[size].point[1] = static_points[static - 1, 1]
+        elif is_seen and not stamp - updated[size].stored_since >= background_age - 1e-9:
+            # A cell a mover covers and that is not background yet restarts its clock
+            # (stamps are sums of floats: the age is inclusive).
+            updated[size].stored_since = stamp
+        if not is_seen:
+            unseen[unseen_count] = size
+            unseen_count += 1
+        size += 1
+    # The evidence (none from a scan of fewer than two beams). A blind cell is cleared only if
+    # every beam through it returned from beyond it; the beams through the blind cells left then
+    # prove nothing beyond them; any other cell is cleared once visible and free.
+    evidence = count >= 2
+    blind = rho[:unseen_count] - half < range_min
+    cleared = np.zeros(unseen_count, dtype=np.bool_)
+    for stage in range(3):
+        for index in range(unseen_count):
+            if not evidence or blind[index] != (stage < 2) or (stage == 1 and cleared[index]):
+                continue
+            lo, hi, valid, _ = _beam_window(centres[index, 0], centres[index, 1], half,
+                                            sensor_x, sensor_y, start, increment, count, wraps)
+            if not valid:
+                continue
+            if stage == 1:
+                _clear(free, lo, hi)
+            else:
+                cleared[index] = (_smallest(returned if stage == 0 else free, lo, hi)
+                                  > rho[index] + half)
+    # Decay, then drop the cleared and the forgotten records.
+    dropped = np.zeros(size, dtype=np.bool_)
+    kept = blind_kept = cleared_count = forgotten_count = 0
+    for index in range(unseen_count):
+        record = updated[unseen[index]]
+        timeout = blind_timeout if blind[index] else static_timeout
+        trust = 1.0 - max((stamp - record.seen_time) / timeout, record.travel / max_travel)
+        if cleared[index]:
+            cleared_count += 1
+            dropped[unseen[index]] = True
+        elif trust < -1e-9:     # stamps are sums of floats: T is inclusive
+            forgotten_count += 1
+            dropped[unseen[index]] = True
+        else:
+            kept_cells[kept] = record.cell
+            kept_points[kept, 0] = record.point[0]
+            kept_points[kept, 1] = record.point[1]
+            kept_trust[kept] = trust
+            kept += 1
+            blind_kept += blind[index]
+    stored = 0
+    for index in range(size):
+        if not dropped[index]:
+            updated[stored] = updated[index]
+            stored += 1
+    return stored, kept, blind_kept, cleared_count, forgotten_count
+
+
 class ObstacleMemory:
     """Remembered static cells on the odom lattice (module docstring).
 
@@ -418,8 +588,12 @@ class ObstacleMemory:
         self.records = np.zeros(0, dtype=RECORD)
         self.last_pose = None
 
-    def _follow(self, geometry, pose, sensor_xy, range_min):
-        """Re-index the records in ``geometry`` (forget cells outside it) and add the travel."""
+    def _follow(self, geometry, pose):
+        """Re-index the records in ``geometry`` (forget cells outside it); the step's motion.
+
+        Returns the path length [m] and the absolute heading change [rad] since the last
+        update (0, 0 at the first).
+        """
         if self.geometry is None or self.geometry.resolution != geometry.resolution:
             self.records = np.zeros(0, dtype=RECORD)
         elif self.geometry != geometry:
@@ -429,13 +603,12 @@ class ObstacleMemory:
             if geometry.width != self.geometry.width:
                 self.records = self.records[np.argsort(self.records['cell'], kind='stable')]
         self.geometry = geometry
+        path = turn = 0.0
         if self.last_pose is not None:
             turn = abs(math.remainder(pose[2] - self.last_pose[2], 2.0 * math.pi))
             path = math.hypot(pose[0] - self.last_pose[0], pose[1] - self.last_pose[1])
-            lever = np.minimum(
-                np.hypot(*(geometry.centres(self.records['cell']) - sensor_xy).T), range_min)
-            self.records['travel'] += path + lever * turn
         self.last_pose = tuple(float(value) for value in pose)
+        return path, turn
 
     def update(self, geometry, seen_static, seen_cells, free_space, pose, stamp,
                seen_points=None):
@@ -466,52 +639,27 @@ class ObstacleMemory:
         MemoryCells
         """
         p = self.params
-        points = geometry.centres(seen_static) if seen_points is None else seen_points
-        self._follow(geometry, pose, free_space.sensor_xy, free_space.range_min)
+        seen_static = np.ascontiguousarray(seen_static, dtype=np.int64)
+        seen_cells = np.ascontiguousarray(seen_cells, dtype=np.int64)
+        points = np.ascontiguousarray(geometry.centres(seen_static) if seen_points is None
+                                      else seen_points, dtype=float).reshape(-1, 2)
+        path, turn = self._follow(geometry, pose)
         records = self.records
-        # A cell a mover covers now and that is not background yet does not become background
-        # from what was stored there before its track was confirmed moving: its clock restarts.
-        # A background cell stays background: it has been static for background_age, and a
-        # mover touching it (one cluster with it, reported moving) must not turn a wall into
-        # foreground, where it would stay merged with the mover.
-        _, static = find_sorted(seen_static, seen_cells)
-        positions, found = find_sorted(records['cell'], seen_cells[~static])
-        covered = positions[found]
-        since = records['stored_since']
-        since[covered[~self._aged(since[covered], stamp)]] = stamp
-        # This scan's static cells: the remembered ones are refreshed, the others stored.
-        positions, found = find_sorted(records['cell'], seen_static)
-        refreshed = positions[found]
-        records['seen_time'][refreshed] = stamp
-        records['travel'][refreshed] = 0.0
-        records['point'][refreshed] = points[found]
-        stored = np.zeros(len(positions) - int(np.count_nonzero(found)), dtype=RECORD)
-        stored['cell'], stored['point'] = seen_static[~found], points[~found]
-        stored['seen_time'] = stored['stored_since'] = stamp
-        records = np.insert(records, positions[~found], stored)
-        # The remembered cells not seen in this scan: blind, cleared or decaying.
-        _, seen = find_sorted(seen_cells, records['cell'])
-        unseen = records[~seen]
-        cells = unseen['cell']
-        centres = geometry.centres(cells)
-        half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
-        rho = np.hypot(*(centres - free_space.sensor_xy).T)
-        blind = rho - half < free_space.range_min
-        cleared = np.zeros(len(cells), dtype=bool)
-        cleared[blind] = free_space.returned_beyond(centres[blind], half[blind])
-        free_space.block(centres[blind & ~cleared], half[blind & ~cleared])
-        cleared[~blind] = free_space.visible_free(centres[~blind], half[~blind])
-        age = stamp - unseen['seen_time']
-        timeout = np.where(blind, p.blind_timeout, p.static_timeout)
-        trust = 1.0 - np.maximum(age / timeout, unseen['travel'] / p.max_travel)
-        forgotten = ~cleared & (trust < -1e-9)     # stamps are sums of floats: T is inclusive
-        kept = ~(cleared | forgotten)
-        keep = seen.copy()
-        keep[~seen] = kept
-        self.records = records[keep]
-        return MemoryCells(cells[kept], unseen['point'][kept], trust_value(trust[kept]),
-                           int(np.count_nonzero(blind & kept)), int(np.count_nonzero(cleared)),
-                           int(np.count_nonzero(forgotten)))
+        updated = np.empty(len(records) + len(seen_static), dtype=RECORD)
+        kept_cells = np.empty(len(updated), dtype=np.int64)
+        kept_points = np.empty((len(updated), 2))
+        kept_trust = np.empty(len(updated))
+        # A kernel with the rest: a scan's few hundred cells are microseconds of arithmetic,
+        # and the numpy version's sixty calls were 0.3 ms of overhead.
+        stored, kept, blind, cleared, forgotten = _update_records(
+            records, seen_static, points, seen_cells, stamp, path, turn,
+            np.array([p.static_timeout, p.blind_timeout, p.max_travel, p.background_age]),
+            float(geometry.resolution), float(geometry.origin_x), float(geometry.origin_y),
+            int(geometry.width), free_space.free, free_space.returned, *free_space._frame(),
+            free_space.range_min, updated, kept_cells, kept_points, kept_trust)
+        self.records = updated[:stored]
+        return MemoryCells(kept_cells[:kept], kept_points[:kept],
+                           trust_value(kept_trust[:kept]), blind, cleared, forgotten)
 
     def established(self, geometry, cells, stamp):
         """Whether each cell has been remembered as static for ``background_age`` or longer.
@@ -571,8 +719,8 @@ def ellipse_cells(geometry, centre, a, b, theta):
 def outline_cells(geometry, centres, a, b, theta):
     """Cells on the outlines of K ellipses, each as :func:`ellipse_cells` gives them.
 
-    One pass over all outlines: a scan has several to rasterise, and per-call numpy overhead,
-    not arithmetic, is what one costs.
+    One compiled pass over all outlines: a scan has several to rasterise, and per-call numpy
+    overhead, not arithmetic, is what a numpy version costs.
 
     Parameters
     ----------
@@ -589,23 +737,119 @@ def outline_cells(geometry, centres, a, b, theta):
     owner : numpy.ndarray, shape (N,), int64
         Index of the ellipse of each cell.
     """
-    centres = np.asarray(centres, dtype=float).reshape(-1, 2)
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    centres = np.ascontiguousarray(centres, dtype=float).reshape(-1, 2)
+    a, b, theta = (np.ascontiguousarray(values, dtype=float).reshape(-1)
+                   for values in (a, b, theta))
+    if not math.isfinite(float(np.sum(centres) + np.sum(a) + np.sum(b) + np.sum(theta))):
+        raise ValueError('ellipse centres, semi-axes and orientations must be finite')
+    return _outline_cells(centres, a, b, theta, float(geometry.resolution),
+                          float(geometry.origin_x), float(geometry.origin_y),
+                          int(geometry.width), int(geometry.height))
+
+
+@njit('Tuple((int64[::1], int64[::1]))(float64[:, ::1], float64[::1], float64[::1],'
+      ' float64[::1], float64, float64, float64, int64, int64)', cache=True)
+def _outline_cells(centres, a, b, theta, resolution, origin_x, origin_y, width, height):
+    """:func:`outline_cells` compiled (the cells of :meth:`GridGeometry.cell_of`, bit for bit)."""
     # Outline samples at most half a cell apart along the arc: no cell on it is skipped.
-    counts = [max(8, int(math.ceil(2.0 * math.pi * max(ak, bk) / (0.5 * geometry.resolution))))
-              for ak, bk in zip(a, b)]
-    sample_owner = np.repeat(np.arange(len(counts)), counts)
-    # np.linspace(0, 2 pi, count, endpoint=False), element for element.
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    index = np.arange(len(sample_owner)) - first[sample_owner]
-    phase = index * np.repeat([2.0 * math.pi / count for count in counts], counts)
-    cos = np.repeat([math.cos(angle) for angle in theta], counts)
-    sin = np.repeat([math.sin(angle) for angle in theta], counts)
-    u, v = a[sample_owner] * np.cos(phase), b[sample_owner] * np.sin(phase)
-    points = np.column_stack([centres[sample_owner, 0] + cos * u - sin * v,
-                              centres[sample_owner, 1] + sin * u + cos * v])
-    rows, cols, inside = geometry.cell_of(points)
-    size = geometry.width * geometry.height
-    keys = np.unique(sample_owner[inside] * size + rows[inside] * geometry.width + cols[inside])
-    owner, cells = np.divmod(keys, size)
-    return cells, owner
+    counts = np.empty(a.shape[0], dtype=np.int64)
+    for k in range(a.shape[0]):
+        counts[k] = max(8, math.ceil(2.0 * math.pi * max(a[k], b[k]) / (0.5 * resolution)))
+    size = width * height
+    keys = np.empty(counts.sum(), dtype=np.int64)
+    found = 0
+    for k in range(a.shape[0]):
+        cos, sin, step = np.cos(theta[k]), np.sin(theta[k]), 2.0 * math.pi / counts[k]
+        for index in range(counts[k]):
+            u, v = a[k] * np.cos(index * step), b[k] * np.sin(index * step)
+            col = np.floor((centres[k, 0] + cos * u - sin * v - origin_x) / resolution)
+            row = np.floor((centres[k, 1] + sin * u + cos * v - origin_y) / resolution)
+            if 0 <= col < width and 0 <= row < height:
+                keys[found] = k * size + int(row) * width + int(col)
+                found += 1
+    keys = np.sort(keys[:found])
+    distinct = np.ones(found, dtype=np.bool_)
+    distinct[1:] = keys[1:] != keys[:-1]
+    keys = keys[distinct]
+    return keys % size, keys // size
+
+
+def round_outline_cells(geometry, free_space, centres, radii, seen):
+    """Cells of circles' outlines not in ``seen`` nor proven free, and the points of the rims.
+
+    The ``round_outlines`` option (module docstring): what is stored as if seen, for the circles
+    fitted in this scan.
+
+    Parameters
+    ----------
+    geometry : GridGeometry
+    free_space : FreeSpace
+        This scan's ray evidence, before the memory blocks the beams through its blind cells.
+    centres : array_like, shape (K, 2)
+        Circle centres in ``odom`` [m].
+    radii : array_like, shape (K,)
+        Their radii [m].
+    seen : numpy.ndarray, shape (P,), int64
+        Cells seen occupied in this scan, sorted.
+
+    Returns
+    -------
+    cells : numpy.ndarray, shape (N,), int64
+        Sorted flat indices of the cells on the outlines, except those in ``seen`` and those
+        this scan proves free (:meth:`FreeSpace.visible_free`).
+    points : numpy.ndarray, shape (N, 2)
+        Per cell, the point of its circle nearest to the cell's centre (of the first circle
+        that has the cell on its outline) [m]: on the fitted rim, not at the cell centre (up
+        to half a cell diagonal off it), so that the barrier sees the surface where the fit
+        puts it.
+    """
+    centres = np.ascontiguousarray(centres, dtype=float).reshape(-1, 2)
+    radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
+    if not math.isfinite(float(np.sum(centres) + np.sum(radii))):
+        raise ValueError('circle centres and radii must be finite')
+    cells, owner = _outline_cells(centres, radii, radii, np.zeros(len(radii)),
+                                  float(geometry.resolution), float(geometry.origin_x),
+                                  float(geometry.origin_y), int(geometry.width),
+                                  int(geometry.height))
+    return _unseen_rim_cells(cells, owner, centres, radii,
+                             np.ascontiguousarray(seen, dtype=np.int64),
+                             float(geometry.resolution), float(geometry.origin_x),
+                             float(geometry.origin_y), int(geometry.width), free_space.free,
+                             *free_space._frame(), free_space.range_min)
+
+
+@njit('Tuple((int64[::1], float64[:, ::1]))(int64[::1], int64[::1], float64[:, ::1],'
+      ' float64[::1], int64[::1], float64, float64, float64, int64, float64[::1], float64,'
+      ' float64, float64, float64, boolean, float64)', cache=True)
+def _unseen_rim_cells(cells, owner, centres, radii, seen, resolution, origin_x, origin_y, width,
+                      free, sensor_x, sensor_y, start, increment, wraps, range_min):
+    """:func:`round_outline_cells` once the outlines are rasterised (:func:`_outline_cells`)."""
+    order = np.argsort(cells, kind='mergesort')     # stable: the first circle first
+    half = resolution / math.sqrt(2.0)
+    count = free.shape[0]
+    kept_cells = np.empty(cells.shape[0], dtype=np.int64)
+    points = np.empty((cells.shape[0], 2))
+    kept = 0
+    for rank in range(order.shape[0]):
+        cell = cells[order[rank]]
+        if rank > 0 and cells[order[rank - 1]] == cell:
+            continue
+        position = np.searchsorted(seen, cell)
+        if position < seen.shape[0] and seen[position] == cell:
+            continue
+        x = origin_x + (cell % width + 0.5) * resolution
+        y = origin_y + (cell // width + 0.5) * resolution
+        if count >= 2:
+            # Proven free: wholly in the valid range and passed by every beam through it.
+            lo, hi, valid, rho = _beam_window(x, y, half, sensor_x, sensor_y, start, increment,
+                                              count, wraps)
+            if valid and rho - half >= range_min and _smallest(free, lo, hi) > rho + half:
+                continue
+        circle = owner[order[rank]]
+        dx, dy = x - centres[circle, 0], y - centres[circle, 1]
+        distance = np.hypot(dx, dy)
+        kept_cells[kept] = cell
+        points[kept, 0] = centres[circle, 0] + radii[circle] * dx / distance
+        points[kept, 1] = centres[circle, 1] + radii[circle] * dy / distance
+        kept += 1
+    return kept_cells[:kept], points[:kept]

@@ -16,9 +16,9 @@ import numpy as np
 from dlgp_cbf_ros.perception.clustering import cluster_cells
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
 from dlgp_cbf_ros.perception.measurement import measure_cluster, ShapeParams
-from dlgp_cbf_ros.perception.memory import (ellipse_cells, find_sorted, FreeSpace,
-                                            MemoryParams, ObstacleMemory, outline_cells, SEEN,
-                                            trust_value)
+from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
+                                            MemoryParams, ObstacleMemory, outline_cells,
+                                            round_outline_cells, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
@@ -339,33 +339,18 @@ class PerceptionPipeline:
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
 
-    def _round_outlines(self, geometry, free_space, circles, seen):
-        """Outline cells of fitted ``circles`` not in ``seen`` nor proven free, and their points.
+    @staticmethod
+    def _round_outlines(geometry, free_space, circles, seen):
+        """Outline cells of fitted ``circles`` (:func:`round_outline_cells`), and their points.
 
         ``circles`` are the measurements the caller selected (empty with ``round_outlines``
         off).
-
-        Returns the sorted cells (N,) and, per cell, the nearest point of its circle (N, 2) [m]:
-        on the fitted rim, not at the cell centre (up to half a cell diagonal off it), so that
-        the barrier sees the surface where the fit puts it.
         """
         if not circles:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        circle_centres = np.array([[m.ellipse.cx, m.ellipse.cy] for m in circles])
-        radii = np.array([m.rim_radius for m in circles])
-        rings, owner = outline_cells(geometry, circle_centres, radii, radii,
-                                     np.zeros(len(circles)))
-        cells, first = np.unique(rings, return_index=True)
-        _, in_scan = find_sorted(seen, cells)
-        keep = ~in_scan
-        cells, owner = cells[keep], owner[first[keep]]
-        centres = geometry.centres(cells)
-        offsets = centres - circle_centres[owner]
-        points = (circle_centres[owner]
-                  + radii[owner, None] * offsets / np.hypot(*offsets.T)[:, None])
-        half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
-        keep = ~free_space.visible_free(centres, half)
-        return cells[keep], points[keep]
+        return round_outline_cells(geometry, free_space,
+                                   [[m.ellipse.cx, m.ellipse.cy] for m in circles],
+                                   [m.rim_radius for m in circles], seen)
 
     @staticmethod
     def _lane(free_space, track, half, contact, spacing):

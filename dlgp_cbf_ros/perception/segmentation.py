@@ -23,12 +23,8 @@ without segmentation. A static obstacle seen for the first time is foreground fo
 ``background_age``, also as without segmentation.
 """
 
+from numba import njit
 import numpy as np
-from scipy import ndimage
-
-# 8-connectivity: diagonal neighbours touch (a surface at 45 degrees crosses cells corner to
-# corner).
-EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
 def background_cells(geometry, cells, established):
@@ -49,16 +45,51 @@ def background_cells(geometry, cells, established):
         The established cells and every occupied cell 8-connected to one of them through
         occupied cells.
     """
-    cells = np.asarray(cells, dtype=np.int64)
-    if not np.any(established):
-        return np.zeros(len(cells), dtype=bool)
-    # Only the rows that hold occupied cells are labelled (a corridor fills a few of them).
-    first_row, last_row = int(cells.min()) // geometry.width, int(cells.max()) // geometry.width
-    local = cells - first_row * geometry.width
-    grid = np.zeros((last_row - first_row + 1) * geometry.width, dtype=bool)
-    grid[local] = True
-    labels, count = ndimage.label(grid.reshape(-1, geometry.width), EIGHT_CONNECTED)
-    component = labels.ravel()[local]
-    background = np.zeros(count + 1, dtype=bool)
-    background[component[established]] = True
-    return background[component]
+    cells = np.ascontiguousarray(cells, dtype=np.int64)
+    established = np.ascontiguousarray(established, dtype=bool)
+    if len(cells) != len(established):
+        raise ValueError(f'{len(cells)} cells but {len(established)} established flags')
+    return _connected_to_flagged(cells, established, int(geometry.width))
+
+
+@njit('boolean[::1](int64[::1], boolean[::1], int64)', cache=True)
+def _connected_to_flagged(cells, flagged, width):
+    """Whether each of ``cells`` is 8-connected to a flagged one through ``cells``.
+
+    Union-find over the cells (a scan has a few hundred, the grid tens of thousands): in
+    row-major order, each cell is joined with its copies and with its neighbours to the right
+    and in the row above (diagonals included, no wrap from one row's end to the next row),
+    found by binary search.
+    """
+    count = cells.shape[0]
+    order = np.argsort(cells)
+    ordered = cells[order]
+    parent = np.arange(count)
+
+    def root(index):
+        while parent[index] != index:
+            parent[index] = parent[parent[index]]      # path halving
+            index = parent[index]
+        return index
+
+    for index in range(count):
+        column = ordered[index] % width
+        for offset, reachable in ((0, True), (1, column < width - 1), (width - 1, column > 0),
+                                  (width, True), (width + 1, column < width - 1)):
+            if not reachable:
+                continue
+            # The next cell at the offset: for a copy (offset 0), the one after this.
+            neighbour = (index + 1 if offset == 0
+                         else np.searchsorted(ordered, ordered[index] + offset))
+            if neighbour < count and ordered[neighbour] == ordered[index] + offset:
+                first, second = root(index), root(neighbour)
+                if first != second:
+                    parent[max(first, second)] = min(first, second)
+    component_flagged = np.zeros(count, dtype=np.bool_)
+    for index in range(count):
+        if flagged[order[index]]:
+            component_flagged[root(index)] = True
+    connected = np.empty(count, dtype=np.bool_)
+    for index in range(count):
+        connected[order[index]] = component_flagged[root(index)]
+    return connected

@@ -23,10 +23,11 @@ import numpy as np
 from scipy import ndimage
 
 from dlgp_cbf_ros.perception.memory import reindexed_cells
-from dlgp_cbf_ros.perception.segmentation import EIGHT_CONNECTED
 
 # A cell's side neighbours (and itself): beside an observed cell means sharing a side with it.
 FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+# And with its corners: beside an obstacle means touching one of its cells, corner to corner too.
+EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
 class ObservedSpace:
