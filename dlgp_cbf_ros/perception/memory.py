@@ -742,15 +742,25 @@ def outline_cells(geometry, centres, a, b, theta):
                    for values in (a, b, theta))
     if not math.isfinite(float(np.sum(centres) + np.sum(a) + np.sum(b) + np.sum(theta))):
         raise ValueError('ellipse centres, semi-axes and orientations must be finite')
-    return _outline_cells(centres, a, b, theta, float(geometry.resolution),
-                          float(geometry.origin_x), float(geometry.origin_y),
-                          int(geometry.width), int(geometry.height))
+    size = geometry.width * geometry.height
+    keys = np.sort(_outline_keys(centres, a, b, theta, float(geometry.resolution),
+                                 float(geometry.origin_x), float(geometry.origin_y),
+                                 int(geometry.width), int(geometry.height)))
+    distinct = np.ones(len(keys), dtype=bool)
+    np.not_equal(keys[1:], keys[:-1], out=distinct[1:])
+    owner, cells = np.divmod(keys[distinct], size)
+    return cells, owner
 
 
-@njit('Tuple((int64[::1], int64[::1]))(float64[:, ::1], float64[::1], float64[::1],'
-      ' float64[::1], float64, float64, float64, int64, int64)', cache=True)
-def _outline_cells(centres, a, b, theta, resolution, origin_x, origin_y, width, height):
-    """:func:`outline_cells` compiled (the cells of :meth:`GridGeometry.cell_of`, bit for bit)."""
+@njit('int64[::1](float64[:, ::1], float64[::1], float64[::1], float64[::1], float64, float64,'
+      ' float64, int64, int64)', cache=True)
+def _outline_keys(centres, a, b, theta, resolution, origin_x, origin_y, width, height):
+    """``ellipse * width * height + cell`` of every outline sample inside the grid.
+
+    The samples of :func:`outline_cells`, in the cells :meth:`GridGeometry.cell_of` gives them,
+    bit for bit, ellipse after ellipse; unsorted, with repeats (each caller sorts them as it
+    needs: a sort compiled here would add seconds to the first import).
+    """
     # Outline samples at most half a cell apart along the arc: no cell on it is skipped.
     counts = np.empty(a.shape[0], dtype=np.int64)
     for k in range(a.shape[0]):
@@ -767,11 +777,7 @@ def _outline_cells(centres, a, b, theta, resolution, origin_x, origin_y, width, 
             if 0 <= col < width and 0 <= row < height:
                 keys[found] = k * size + int(row) * width + int(col)
                 found += 1
-    keys = np.sort(keys[:found])
-    distinct = np.ones(found, dtype=np.bool_)
-    distinct[1:] = keys[1:] != keys[:-1]
-    keys = keys[distinct]
-    return keys % size, keys // size
+    return keys[:found]
 
 
 def round_outline_cells(geometry, free_space, centres, radii, seen):
@@ -807,24 +813,26 @@ def round_outline_cells(geometry, free_space, centres, radii, seen):
     radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
     if not math.isfinite(float(np.sum(centres) + np.sum(radii))):
         raise ValueError('circle centres and radii must be finite')
-    cells, owner = _outline_cells(centres, radii, radii, np.zeros(len(radii)),
-                                  float(geometry.resolution), float(geometry.origin_x),
-                                  float(geometry.origin_y), int(geometry.width),
-                                  int(geometry.height))
-    return _unseen_rim_cells(cells, owner, centres, radii,
+    keys = _outline_keys(centres, radii, radii, np.zeros(len(radii)), float(geometry.resolution),
+                         float(geometry.origin_x), float(geometry.origin_y),
+                         int(geometry.width), int(geometry.height))
+    return _unseen_rim_cells(keys, int(geometry.width * geometry.height), centres, radii,
                              np.ascontiguousarray(seen, dtype=np.int64),
                              float(geometry.resolution), float(geometry.origin_x),
                              float(geometry.origin_y), int(geometry.width), free_space.free,
                              *free_space._frame(), free_space.range_min)
 
 
-@njit('Tuple((int64[::1], float64[:, ::1]))(int64[::1], int64[::1], float64[:, ::1],'
-      ' float64[::1], int64[::1], float64, float64, float64, int64, float64[::1], float64,'
-      ' float64, float64, float64, boolean, float64)', cache=True)
-def _unseen_rim_cells(cells, owner, centres, radii, seen, resolution, origin_x, origin_y, width,
+@njit('Tuple((int64[::1], float64[:, ::1]))(int64[::1], int64, float64[:, ::1], float64[::1],'
+      ' int64[::1], float64, float64, float64, int64, float64[::1], float64, float64, float64,'
+      ' float64, boolean, float64)', cache=True)
+def _unseen_rim_cells(keys, size, centres, radii, seen, resolution, origin_x, origin_y, width,
                       free, sensor_x, sensor_y, start, increment, wraps, range_min):
-    """:func:`round_outline_cells` once the outlines are rasterised (:func:`_outline_cells`)."""
-    order = np.argsort(cells, kind='mergesort')     # stable: the first circle first
+    """:func:`round_outline_cells` on the outlines' samples (:func:`_outline_keys`)."""
+    cells, owners = keys % size, keys // size
+    # Stable, and the samples come circle after circle: of a cell on several outlines, the
+    # first circle's sample comes first.
+    order = np.argsort(cells, kind='mergesort')
     half = resolution / math.sqrt(2.0)
     count = free.shape[0]
     kept_cells = np.empty(cells.shape[0], dtype=np.int64)
@@ -845,7 +853,7 @@ def _unseen_rim_cells(cells, owner, centres, radii, seen, resolution, origin_x, 
                                               count, wraps)
             if valid and rho - half >= range_min and _smallest(free, lo, hi) > rho + half:
                 continue
-        circle = owner[order[rank]]
+        circle = owners[order[rank]]
         dx, dy = x - centres[circle, 0], y - centres[circle, 1]
         distance = np.hypot(dx, dy)
         kept_cells[kept] = cell

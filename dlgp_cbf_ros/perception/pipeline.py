@@ -417,7 +417,8 @@ class PerceptionPipeline:
             order = np.argsort(static_cells, kind='stable')
             static_cells = static_cells[order]
             static_points = np.concatenate([static_points, outline_points])[order]
-            seen_cells = np.union1d(seen_cells, outline)
+            # The outline holds no cell of the scan (round_outline_cells): a sorted merge.
+            seen_cells = np.sort(np.concatenate([seen_cells, outline]))
         remembered = self.memory.update(geometry, static_cells, seen_cells, free_space, pose,
                                         stamp, static_points)
         # Coasting tracks coast only while hidden (memory module docstring): dropped when the

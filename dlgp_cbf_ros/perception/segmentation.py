@@ -49,21 +49,22 @@ def background_cells(geometry, cells, established):
     established = np.ascontiguousarray(established, dtype=bool)
     if len(cells) != len(established):
         raise ValueError(f'{len(cells)} cells but {len(established)} established flags')
-    return _connected_to_flagged(cells, established, int(geometry.width))
+    order = np.argsort(cells)
+    connected = np.empty(len(cells), dtype=bool)
+    connected[order] = _connected_to_flagged(cells[order], established[order],
+                                             int(geometry.width))
+    return connected
 
 
 @njit('boolean[::1](int64[::1], boolean[::1], int64)', cache=True)
-def _connected_to_flagged(cells, flagged, width):
-    """Whether each of ``cells`` is 8-connected to a flagged one through ``cells``.
+def _connected_to_flagged(ordered, flagged, width):
+    """Whether each of the sorted cells ``ordered`` is 8-connected to a flagged one through them.
 
-    Union-find over the cells (a scan has a few hundred, the grid tens of thousands): in
-    row-major order, each cell is joined with its copies and with its neighbours to the right
-    and in the row above (diagonals included, no wrap from one row's end to the next row),
-    found by binary search.
+    Union-find over the cells (a scan has a few hundred, the grid tens of thousands): each cell
+    is joined with its copies and with its neighbours to the right and in the row above
+    (diagonals included, no wrap from one row's end to the next row), found by binary search.
     """
-    count = cells.shape[0]
-    order = np.argsort(cells)
-    ordered = cells[order]
+    count = ordered.shape[0]
     parent = np.arange(count)
 
     def root(index):
@@ -87,9 +88,9 @@ def _connected_to_flagged(cells, flagged, width):
                     parent[max(first, second)] = min(first, second)
     component_flagged = np.zeros(count, dtype=np.bool_)
     for index in range(count):
-        if flagged[order[index]]:
+        if flagged[index]:
             component_flagged[root(index)] = True
     connected = np.empty(count, dtype=np.bool_)
     for index in range(count):
-        connected[order[index]] = component_flagged[root(index)]
+        connected[index] = component_flagged[root(index)]
     return connected
