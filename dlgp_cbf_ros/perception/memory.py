@@ -349,6 +349,29 @@ def _clear(per_beam, lo, hi):
         per_beam[beam % per_beam.shape[0]] = 0.0
 
 
+@njit('boolean(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
+      ' float64, boolean)', cache=True)
+def _proven(per_beam, x, y, radius, nearest, sensor_x, sensor_y, start, increment, wraps):
+    """Whether every beam through a valid disc (:func:`_beam_window`) reached beyond it.
+
+    Per beam, how far it is known free or returned (``per_beam``, K >= 2); False for a disc
+    nearer than ``nearest`` [m] (its near edge, ``rho - r``).
+    """
+    lo, hi, valid, rho = _beam_window(x, y, radius, sensor_x, sensor_y, start, increment,
+                                      per_beam.shape[0], wraps)
+    return valid and rho - radius >= nearest and _smallest(per_beam, lo, hi) > rho + radius
+
+
+@njit('void(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
+      ' boolean)', cache=True)
+def _clear_disc(per_beam, x, y, radius, sensor_x, sensor_y, start, increment, wraps):
+    """Set ``per_beam`` (K >= 2) to 0 on the beams through a valid disc (:func:`_beam_window`)."""
+    lo, hi, valid, _ = _beam_window(x, y, radius, sensor_x, sensor_y, start, increment,
+                                    per_beam.shape[0], wraps)
+    if valid:
+        _clear(per_beam, lo, hi)
+
+
 @njit('Tuple((float64[::1], float64[::1]))(float64[::1], float64[:, ::1], float64[::1], float64,'
       ' float64, float64, float64, boolean, float64)', cache=True)
 def _window_minimum(per_beam, points, half_sizes, sensor_x, sensor_y, start, increment, wraps,
@@ -374,12 +397,9 @@ def _window_minimum(per_beam, points, half_sizes, sensor_x, sensor_y, start, inc
       ' boolean)', cache=True)
 def _clear_windows(per_beam, points, half_sizes, sensor_x, sensor_y, start, increment, wraps):
     """Set ``per_beam`` (K,) to 0 on the beams through every valid disc (:func:`_beam_window`)."""
-    count = per_beam.shape[0]
     for i in range(points.shape[0]):
-        lo, hi, valid, _ = _beam_window(points[i, 0], points[i, 1], half_sizes[i], sensor_x,
-                                        sensor_y, start, increment, count, wraps)
-        if valid:
-            _clear(per_beam, lo, hi)
+        _clear_disc(per_beam, points[i, 0], points[i, 1], half_sizes[i], sensor_x, sensor_y,
+                    start, increment, wraps)
 
 
 @dataclass(frozen=True)
@@ -440,17 +460,11 @@ RECORD = np.dtype([('cell', np.int64), ('seen_time', float), ('stored_since', fl
 RECORD_TYPE = from_dtype(RECORD)
 
 
-@njit(types.void(types.int64, types.float64, types.float64, types.float64, types.int64,
-                 types.float64, types.float64, types.float64[::1], types.float64[::1],
-                 types.int64), cache=True)
-def _locate(cell, resolution, origin_x, origin_y, width, sensor_x, sensor_y, centre, rho, slot):
-    """Write the centre of ``cell`` [m] into ``centre`` (2,), its range [m] into ``rho[slot]``.
-
-    As :meth:`GridGeometry.centres` computes it.
-    """
-    centre[0] = origin_x + (cell % width + 0.5) * resolution
-    centre[1] = origin_y + (cell // width + 0.5) * resolution
-    rho[slot] = np.hypot(centre[0] - sensor_x, centre[1] - sensor_y)
+@njit('UniTuple(float64, 2)(int64, float64, float64, float64, int64)', cache=True)
+def _cell_centre(cell, resolution, origin_x, origin_y, width):
+    """Centre of the flat index ``cell`` [m], as :meth:`GridGeometry.centres` computes it."""
+    return (origin_x + (cell % width + 0.5) * resolution,
+            origin_y + (cell // width + 0.5) * resolution)
 
 
 @njit(types.UniTuple(types.int64, 5)(
@@ -485,20 +499,21 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
     centres = np.empty((capacity, 2))
     rho = np.empty(capacity)
     unseen_count = size = old = static = seen = 0
+    past_last = np.iinfo(np.int64).max      # the next cell of an exhausted array
     while (old < records.shape[0] or static < seen_static.shape[0]
            or seen < seen_cells.shape[0]):
-        cell = min(records[old].cell if old < records.shape[0] else np.iinfo(np.int64).max,
-                   seen_static[static] if static < seen_static.shape[0]
-                   else np.iinfo(np.int64).max,
-                   seen_cells[seen] if seen < seen_cells.shape[0] else np.iinfo(np.int64).max)
+        cell = min(records[old].cell if old < records.shape[0] else past_last,
+                   seen_static[static] if static < seen_static.shape[0] else past_last,
+                   seen_cells[seen] if seen < seen_cells.shape[0] else past_last)
         is_record = old < records.shape[0] and records[old].cell == cell
         is_static = static < seen_static.shape[0] and seen_static[static] == cell
         is_seen = seen < seen_cells.shape[0] and seen_cells[seen] == cell
         old, static, seen = old + is_record, static + is_static, seen + is_seen
         if not (is_record or is_static):
             continue
-        _locate(cell, resolution, origin_x, origin_y, width, sensor_x, sensor_y,
-                centres[unseen_count], rho, unseen_count)
+        x, y = _cell_centre(cell, resolution, origin_x, origin_y, width)
+        centres[unseen_count, 0], centres[unseen_count, 1] = x, y
+        rho[unseen_count] = np.hypot(x - sensor_x, y - sensor_y)
         if is_record:
             updated[size] = records[old - 1]
             updated[size].travel += path + min(rho[unseen_count], range_min) * turn
@@ -524,19 +539,18 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
     evidence = count >= 2
     blind = rho[:unseen_count] - half < range_min
     cleared = np.zeros(unseen_count, dtype=np.bool_)
-    for stage in range(3):
-        for index in range(unseen_count):
-            if not evidence or blind[index] != (stage < 2) or (stage == 1 and cleared[index]):
-                continue
-            lo, hi, valid, _ = _beam_window(centres[index, 0], centres[index, 1], half,
-                                            sensor_x, sensor_y, start, increment, count, wraps)
-            if not valid:
-                continue
-            if stage == 1:
-                _clear(free, lo, hi)
-            else:
-                cleared[index] = (_smallest(returned if stage == 0 else free, lo, hi)
-                                  > rho[index] + half)
+    frame = (sensor_x, sensor_y, start, increment, wraps)
+    for index in range(unseen_count):
+        if evidence and blind[index]:
+            cleared[index] = _proven(returned, centres[index, 0], centres[index, 1], half,
+                                     -np.inf, *frame)
+    for index in range(unseen_count):
+        if evidence and blind[index] and not cleared[index]:
+            _clear_disc(free, centres[index, 0], centres[index, 1], half, *frame)
+    for index in range(unseen_count):
+        if evidence and not blind[index]:
+            cleared[index] = _proven(free, centres[index, 0], centres[index, 1], half,
+                                     range_min, *frame)
     # Decay, then drop the cleared and the forgotten records.
     dropped = np.zeros(size, dtype=np.bool_)
     kept = blind_kept = cleared_count = forgotten_count = 0
@@ -584,6 +598,8 @@ class ObstacleMemory:
             value = getattr(self.params, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'memory {name} must be finite and >= 0, got {value}')
+        self._bounds = np.array([self.params.static_timeout, self.params.blind_timeout,
+                                 self.params.max_travel, self.params.background_age])
         self.geometry = None
         self.records = np.zeros(0, dtype=RECORD)
         self.last_pose = None
@@ -638,7 +654,6 @@ class ObstacleMemory:
         -------
         MemoryCells
         """
-        p = self.params
         seen_static = np.ascontiguousarray(seen_static, dtype=np.int64)
         seen_cells = np.ascontiguousarray(seen_cells, dtype=np.int64)
         points = np.ascontiguousarray(geometry.centres(seen_static) if seen_points is None
@@ -653,7 +668,7 @@ class ObstacleMemory:
         # and the numpy version's sixty calls were 0.3 ms of overhead.
         stored, kept, blind, cleared, forgotten = _update_records(
             records, seen_static, points, seen_cells, stamp, path, turn,
-            np.array([p.static_timeout, p.blind_timeout, p.max_travel, p.background_age]),
+            self._bounds,
             float(geometry.resolution), float(geometry.origin_x), float(geometry.origin_y),
             int(geometry.width), free_space.free, free_space.returned, *free_space._frame(),
             free_space.range_min, updated, kept_cells, kept_points, kept_trust)
@@ -845,14 +860,11 @@ def _unseen_rim_cells(keys, size, centres, radii, seen, resolution, origin_x, or
         position = np.searchsorted(seen, cell)
         if position < seen.shape[0] and seen[position] == cell:
             continue
-        x = origin_x + (cell % width + 0.5) * resolution
-        y = origin_y + (cell // width + 0.5) * resolution
-        if count >= 2:
-            # Proven free: wholly in the valid range and passed by every beam through it.
-            lo, hi, valid, rho = _beam_window(x, y, half, sensor_x, sensor_y, start, increment,
-                                              count, wraps)
-            if valid and rho - half >= range_min and _smallest(free, lo, hi) > rho + half:
-                continue
+        x, y = _cell_centre(cell, resolution, origin_x, origin_y, width)
+        # Proven free: wholly in the valid range and passed by every beam through it.
+        if count >= 2 and _proven(free, x, y, half, range_min, sensor_x, sensor_y, start,
+                                  increment, wraps):
+            continue
         circle = owners[order[rank]]
         dx, dy = x - centres[circle, 0], y - centres[circle, 1]
         distance = np.hypot(dx, dy)
