@@ -64,5 +64,9 @@ perception_node:
     # cells (docs/perception.md, Unobserved frontier): DLGP-CBF+ at-fault collisions 24 -> 14
     # of 325, static 10 -> 1, but success 276 -> 245 with the go-to-goal (it waits in front).
     memory_unobserved_frontier: false
+    # Follow a hidden round mover by its silhouette of too-close beams (docs/perception.md,
+    # Silhouettes): with DLGP-CBF+ at-fault collisions 17 -> 8 of 325 worlds (movers 15 -> 4),
+    # success 279 -> 289 (2026-12-24).
+    memory_blind_silhouettes: true
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

@@ -580,3 +580,82 @@ def test_a_mover_passing_close_beside_a_standing_robot_is_tracked_all_through_th
         if t >= 1.0:
             assert any(math.hypot(track.x - truth[0], track.y - truth[1]) < 0.3
                        for track in result.memory.tracks), f'mover lost at t = {t:.1f} s'
+
+
+@dataclass(frozen=True)
+class TurningCircle(Circle):
+    """A Circle that turns back at ``turn_time`` [s] and retraces its path at the same speed."""
+
+    turn_time: float = math.inf
+
+    def centre(self, t):
+        start, velocity = np.asarray(self.start, float), np.asarray(self.velocity, float)
+        return start + (min(t, self.turn_time) - max(t - self.turn_time, 0.0)) * velocity
+
+
+# A 0.3 m/s mover walks towards the side of a standing robot, 0.55 m beside it, and turns back
+# 0.2 m short of the robot's axis, well inside the 0.9 m blind zone; it is seen again 2.5 s
+# later, on its way out.
+TURNER = TurningCircle((2.0, 0.55), 0.2, (-0.3, 0.0), turn_time=1.8 / 0.3)
+
+
+def turn_back_in_blind_zone(params, fill):
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [LONG_FAR_WALL, TURNER]) for k in range(110)]
+    return [(t, result.memory) for t, _, result in run(scenes, params, fill=fill)]
+
+
+def mover_error(memory, t):
+    """Distance [m] from TURNER's centre to the nearest moving track, inf if there is none."""
+    truth = TURNER.centre(t)
+    return min((math.hypot(track.x - truth[0], track.y - truth[1]) for track in memory.tracks
+                if math.hypot(track.vx, track.vy) > 0.0), default=math.inf)
+
+
+def test_silhouettes_follow_a_hidden_mover_that_turns_back_in_the_blind_zone():
+    followed = turn_back_in_blind_zone(PerceptionParams(), -math.inf)
+    coasting = turn_back_in_blind_zone(
+        PerceptionParams(memory=MemoryParams(blind_silhouettes=False)), -math.inf)
+    hidden = [k for k, (t, memory) in enumerate(followed)
+              if 4.0 <= t <= 8.2 and any(track.unseen_time > 0.0 for track in memory.tracks)]
+    assert followed[hidden[0]][0] < 4.5 and followed[hidden[-1]][0] > 8.0
+    for k in hidden:
+        t, memory = followed[k]
+        # Within 0.15 m through the turn, and half a second after it the mover's cells carry
+        # its new direction of travel.
+        assert mover_error(memory, t) < 0.15, f't = {t:.1f} s'
+        if t >= 6.5:
+            ids = {track.id for track in memory.tracks if track.unseen_time > 0.0}
+            moving = np.isin(memory.cell_track_ids, list(ids))
+            assert np.count_nonzero(moving) >= 8
+            assert np.all(memory.cell_velocities[moving, 0] > 0.1)
+    # Without them the prediction walks on through the robot and the mover is lost.
+    assert all(mover_error(memory, t) > 0.3 for t, memory in coasting if 7.0 <= t <= 8.0)
+
+
+def test_silhouettes_change_nothing_when_the_driver_drops_too_close_returns():
+    followed = turn_back_in_blind_zone(PerceptionParams(), math.inf)
+    coasting = turn_back_in_blind_zone(
+        PerceptionParams(memory=MemoryParams(blind_silhouettes=False)), math.inf)
+    for (_, a), (_, b) in zip(followed, coasting):
+        assert np.array_equal(a.grid, b.grid) and a.tracks == b.tracks
+
+
+def test_a_hidden_mover_that_vanishes_does_not_jump_to_the_silhouette_of_a_post_beside_it():
+    # The mover walks into the blind zone beside the robot and vanishes there (at x = 0.3 m);
+    # a post 0.3 m in front of the robot, never outside the blind zone, casts a run of
+    # too-close beams all along. Fitted with the mover's radius, that run would put the mover
+    # 0.6 m from the robot, 0.6 m from its prediction: within gate_distance, but far outside
+    # what it can have moved since the last scan.
+    post = Circle((0.3, 0.0), 0.1)
+    vanish_at = 1.7 / 0.3
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0),
+               [LONG_FAR_WALL, post] + ([TURNER] if k * PERIOD < vanish_at else []))
+              for k in range(90)]
+    results = [(t, result.memory) for t, _, result in run(scenes, fill=-math.inf)]
+    followed = [t for t, memory in results
+                if 4.5 <= t < vanish_at and mover_error(memory, t) < 0.1]
+    assert len(followed) >= 10
+    for t, memory in results:
+        for track in memory.tracks:
+            if math.hypot(track.vx, track.vy) > 0.0:
+                assert math.hypot(track.x - 0.6, track.y) > 0.3, f't = {t:.1f} s'

@@ -155,6 +155,11 @@ PARAMETERS = (
               '50), the cells within 1.5 m of the LiDAR that no scan has proven free and that '
               'border cells one has: the robot keeps its distance from space it never saw '
               'empty, such as the far side of an obstacle it drives around in the blind zone'),
+    ParamSpec('memory_blind_silhouettes', True, 'a coasting mover last measured as a circle, '
+              'its outline in the blind zone, is corrected by the run of too-close (-inf, '
+              'REP-117) beams that fits its radius and prediction: it is followed while it '
+              'turns back or stops unseen (needs memory_blind_track_timeout > 0; no effect '
+              'with a driver that drops the returns inside its minimum range)'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -222,7 +227,8 @@ def pipeline_params(values):
                               hidden_lanes=values.memory_hidden_lanes,
                               footprint_radius=values.footprint_radius,
                               hidden_skip_background=values.memory_hidden_skip_background,
-                              unobserved_frontier=values.memory_unobserved_frontier)
+                              unobserved_frontier=values.memory_unobserved_frontier,
+                              blind_silhouettes=values.memory_blind_silhouettes)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

@@ -191,6 +191,12 @@ class EllipseKalmanFilter:
         return self.filter.P[0:2, 0:2].copy()
 
     @property
+    def axes(self):
+        """Return the estimated ``(a, b, theta)`` as filtered [m, m, rad] (not bounded)."""
+        a, b, theta = self.filter.x[6:9]
+        return float(a), float(b), float(theta)
+
+    @property
     def centre(self):
         """Return the estimated centre, shape (2,) [m]."""
         return self.filter.x[0:2].copy()

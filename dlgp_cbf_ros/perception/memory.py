@@ -174,6 +174,11 @@ class MemoryParams:
     unobserved_frontier : bool
         Also report, as remembered cells, the cells near the sensor that no scan has proven
         free and that border cells one has (:mod:`~dlgp_cbf_ros.perception.unobserved`).
+    blind_silhouettes : bool
+        A coasting mover last measured as a circle whose outline reaches into the blind zone
+        is corrected by the silhouette of too-close (-inf) beams that fits its radius and
+        prediction (:mod:`~dlgp_cbf_ros.perception.silhouettes`; needs
+        ``blind_track_timeout`` > 0).
     """
 
     static_timeout: float = 10.0
@@ -188,6 +193,7 @@ class MemoryParams:
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
     unobserved_frontier: bool = False
+    blind_silhouettes: bool = True
 
 
 def trust_value(trust):

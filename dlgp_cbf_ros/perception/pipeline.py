@@ -12,16 +12,19 @@ from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from dlgp_cbf_ros.perception.clustering import cluster_cells
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
-from dlgp_cbf_ros.perception.measurement import measure_cluster, ShapeParams
+from dlgp_cbf_ros.perception.measurement import measure_cluster, Measurement, ShapeParams
+from dlgp_cbf_ros.perception.min_ellipse import Ellipse
 from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
                                             round_outline_cells, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
+from dlgp_cbf_ros.perception.silhouettes import round_silhouette_centre, too_close_runs
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
 from dlgp_cbf_ros.perception.unobserved import ObservedSpace
 
@@ -325,8 +328,11 @@ class PerceptionPipeline:
             track_ids[members] = estimate.id
         memory, counts = None, (0, 0, 0)
         if self.memory is not None:
-            free_space = FreeSpace(ranges, angles, sensor_pose(pose, p.scan_offset), range_min,
-                                   range_max)
+            sensor = sensor_pose(pose, p.scan_offset)
+            free_space = FreeSpace(ranges, angles, sensor, range_min, range_max)
+            if p.memory.blind_silhouettes and p.memory.blind_track_timeout > 0.0:
+                self._follow_silhouettes(free_space, too_close_runs(ranges, angles, sensor[2]),
+                                         geometry.resolution, dt)
             memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
                                             track_ids, tracks, round_static)
         status = PerceptionStatus(bool(reasons), tuple(reasons), len(endpoints.points),
@@ -335,6 +341,87 @@ class PerceptionPipeline:
         return PerceptionResult(stamp, geometry, occupancy.as_array(), occupancy.centres,
                                 self._cell_points(occupancy), velocities, track_ids, tracks,
                                 status, memory)
+
+    def _follow_silhouettes(self, free_space, runs, resolution, dt):
+        """Correct coasting round movers in the blind zone by the too-close runs they fit.
+
+        A candidate is a coasting track reported moving, last measured as a circle, whose
+        predicted outline reaches into the blind zone (or which is marked hidden). For each
+        candidate and run, :func:`round_silhouette_centre` gives where the circle must be for
+        the run to be its silhouette. The pair is admissible if
+
+        - that centre is within the tracker's gates of the prediction: ``gate_distance``, and
+          ``gate_mahalanobis`` with the silhouette's covariance plus an isotropic
+          (2 |v| dt)^2 for a turn back within the ``dt`` [s] since the last scan (v the
+          track's velocity);
+        - the circle's near side is inside the minimum range, and not within
+          ``footprint_radius`` of the sensor (it would touch the robot);
+        - neither edge beam ends nearer than the circle's far side (the run may then be only
+          the part of it inside the minimum range).
+
+        Pairs are chosen by minimum total distance (Kuhn-Munkres) and each chosen pair
+        corrects the track's centre (shape unchanged).
+        """
+        tracker = self.tracker
+        if not len(runs.bearings) or dt is None:
+            return
+        candidates = []
+        for track in tracker.coasting():
+            if not track.moving or track.rim_radius <= 0.0:
+                continue
+            shape = track.filter.ellipse(tracker.params.min_semi_axis)
+            distance = math.hypot(*(track.filter.centre - free_space.sensor_xy))
+            if track.hidden or distance - shape.a - resolution < free_space.range_min:
+                candidates.append(track)
+        if not candidates:
+            return
+        gates = tracker.params
+        noise = gates.kalman.position_noise
+        footprint = self.params.memory.footprint_radius
+        cost = np.full((len(candidates), len(runs.bearings)), np.inf)
+        found = {}
+        for row, track in enumerate(candidates):
+            rho = track.rim_radius
+            predicted = track.filter.centre
+            # The filter models smooth motion; a mover may turn back between two scans, which
+            # moves it up to twice its speed times the scan period off the prediction.
+            turn = (2.0 * math.hypot(*track.filter.velocity) * dt) ** 2
+            # The range test below holds only for half-widths between these (d = rho / sin w);
+            # the others are skipped first, with a margin so that the test itself decides.
+            widths = ((runs.half_widths > math.asin(rho / (free_space.range_min + rho)) - 1e-9)
+                      & (runs.half_widths < math.asin(rho / (footprint + rho)) + 1e-9))
+            for col in np.flatnonzero(widths):
+                centre, covariance, distance = round_silhouette_centre(
+                    free_space.sensor_xy, runs.bearings[col], runs.half_widths[col], rho, noise,
+                    runs.increment)
+                if not footprint <= distance - rho < free_space.range_min:
+                    continue
+                edges = runs.edge_ranges[col]
+                if np.any(np.isnan(edges)) or np.any(edges < distance + rho):
+                    continue
+                offset = centre - predicted
+                gap = math.hypot(*offset)
+                if gap > gates.gate_distance:
+                    continue
+                innovation = track.filter.centre_covariance + covariance + turn * np.eye(2)
+                if (gates.gate_mahalanobis > 0.0 and offset @ np.linalg.solve(innovation, offset)
+                        > gates.gate_mahalanobis ** 2):
+                    continue
+                cost[row, col] = gap
+                found[row, col] = (centre, covariance)
+        if not found:
+            return
+        admissible = np.isfinite(cost)
+        rows, cols = linear_sum_assignment(np.where(admissible, cost, 1e6))
+        for row, col in zip(rows, cols):
+            if not admissible[row, col]:
+                continue
+            track = candidates[row]
+            centre, covariance = found[row, col]
+            # The predicted axes: the silhouette measures the centre only.
+            track.follow(Measurement(Ellipse(float(centre[0]), float(centre[1]),
+                                             *track.filter.axes), True, False, covariance,
+                                     track.rim_radius))
 
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)

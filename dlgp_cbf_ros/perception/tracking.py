@@ -187,6 +187,7 @@ class Track:
         self.std_at_hiding = 0.0    # [m] centre std when it was last marked hidden
         self.std_at_update = centre_std(self.filter.centre_covariance)
         self.centre_at_update = self.filter.centre     # [m] estimated centre, last measured
+        self.rim_radius = 0.0       # [m] radius of the last circle fit, 0 if never round
         # (time, centre (2,), noise (2, 2)) of recent circle fits; bounded in count too, for
         # stamps closer together than any sensor's.
         self.window = deque(maxlen=MAX_WINDOW_SAMPLES)
@@ -227,8 +228,18 @@ class Track:
         self.centre_at_update = self.filter.centre
         self._remember(measurement)
 
+    def follow(self, measurement):
+        """Correct the filter with ``measurement`` while the track goes on coasting.
+
+        For evidence that is not a view of the obstacle's cells (a silhouette in the blind
+        zone, :mod:`~dlgp_cbf_ros.perception.silhouettes`): the unseen clock, the miss count,
+        the hidden mark and the velocity window are left as they are.
+        """
+        self.filter.update(measurement)
+
     def _remember(self, measurement):
         if measurement.round:
+            self.rim_radius = measurement.rim_radius
             ellipse = measurement.ellipse
             self.window.append((self.time, np.array([ellipse.cx, ellipse.cy]),
                                 centre_noise(measurement, self.filter.params)))
