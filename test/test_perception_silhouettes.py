@@ -5,10 +5,16 @@ import math
 import numpy as np
 import pytest
 
+from dlgp_cbf_ros.perception.memory import FreeSpace
 from dlgp_cbf_ros.perception.silhouettes import round_silhouette_centre, too_close_runs
-from perception_scenes import ANGLE_INCREMENT, beam_angles, Circle, render
+from perception_scenes import ANGLE_INCREMENT, beam_angles, Circle, RANGE_MAX, render
 
 RANGE_MIN = 0.9
+
+
+def runs_of(ranges, angles, yaw):
+    """The too-close runs of a scan taken at heading ``yaw`` [rad] from the origin."""
+    return too_close_runs(FreeSpace(ranges, angles, (0.0, 0.0, yaw), RANGE_MIN, RANGE_MAX))
 
 
 def blinded_scan(circles, pose=(0.0, 0.0, 0.0)):
@@ -25,8 +31,8 @@ def test_a_run_of_too_close_beams_gives_the_centre_of_the_circle_that_casts_it(
         centre, radius, yaw):
     pose = (1.0, -2.0, yaw)
     world_centre = np.add(pose[:2], centre)
-    runs = too_close_runs(blinded_scan([Circle(tuple(world_centre), radius)], pose),
-                          beam_angles(), yaw)
+    runs = runs_of(blinded_scan([Circle(tuple(world_centre), radius)], pose), beam_angles(),
+                   yaw)
     assert len(runs.bearings) == 1
     assert np.all(np.isposinf(runs.edge_ranges))
     found, covariance, distance = round_silhouette_centre(
@@ -50,7 +56,7 @@ def test_the_radius_uncertainty_widens_the_centre_along_the_line_of_sight_only()
 
 def test_a_run_across_the_start_of_a_full_turn_is_one_run():
     # The first beam points at -pi: a circle behind the sensor spans both ends of the scan.
-    runs = too_close_runs(blinded_scan([Circle((-0.5, 0.0), 0.2)]), beam_angles(), 0.0)
+    runs = runs_of(blinded_scan([Circle((-0.5, 0.0), 0.2)]), beam_angles(), 0.0)
     assert len(runs.bearings) == 1
     assert math.cos(runs.bearings[0]) == pytest.approx(-1.0)
     assert runs.half_widths[0] == pytest.approx(math.asin(0.2 / 0.5), abs=ANGLE_INCREMENT)
@@ -58,8 +64,8 @@ def test_a_run_across_the_start_of_a_full_turn_is_one_run():
 
 def test_a_clockwise_scan_gives_the_same_runs():
     ranges = blinded_scan([Circle((0.3, 0.4), 0.2), Circle((-0.4, -0.3), 0.1)])
-    forward = too_close_runs(ranges, beam_angles(), 0.5)
-    backward = too_close_runs(ranges[::-1], beam_angles()[::-1], 0.5)
+    forward = runs_of(ranges, beam_angles(), 0.5)
+    backward = runs_of(ranges[::-1], beam_angles()[::-1], 0.5)
     assert len(forward.bearings) == 2
     order = np.argsort(np.mod(backward.bearings, 2 * math.pi))
     assert np.allclose(np.mod(forward.bearings, 2 * math.pi)[np.argsort(
@@ -73,25 +79,25 @@ def test_a_run_at_an_end_of_a_partial_scan_has_no_edge_and_is_left_out():
     # A 90 degree field of view from -45 degrees: the first circle is inside, the second
     # (at 90 degrees) outside it; then one that ends inside the first circle's silhouette.
     inside = (angles >= -math.pi / 4) & (angles < math.pi / 4)
-    assert len(too_close_runs(ranges[inside], angles[inside], 0.0).bearings) == 1
+    assert len(runs_of(ranges[inside], angles[inside], 0.0).bearings) == 1
     cut = (angles >= -math.pi / 4) & (angles < 0.1)
-    assert len(too_close_runs(ranges[cut], angles[cut], 0.0).bearings) == 0
+    assert len(runs_of(ranges[cut], angles[cut], 0.0).bearings) == 0
 
 
 def test_edge_beams_report_what_the_sensor_saw_beside_the_silhouette():
     ranges = blinded_scan([Circle((0.5, 0.0), 0.2), Circle((2.0, 0.0), 1.0)])
-    runs = too_close_runs(ranges, beam_angles(), 0.0)
+    runs = runs_of(ranges, beam_angles(), 0.0)
     assert len(runs.bearings) == 1
     assert np.all(np.isfinite(runs.edge_ranges)) and np.all(runs.edge_ranges > 1.0)
     ranges[np.flatnonzero(np.isneginf(ranges))[0] - 1] = np.nan
-    assert np.isnan(too_close_runs(ranges, beam_angles(), 0.0).edge_ranges).sum() == 1
+    assert np.isnan(runs_of(ranges, beam_angles(), 0.0).edge_ranges).sum() == 1
 
 
 @pytest.mark.parametrize('fill', [-np.inf, np.inf])
 def test_no_run_when_every_beam_or_none_is_too_close(fill):
     ranges = np.full(len(beam_angles()), fill)
-    assert len(too_close_runs(ranges, beam_angles(), 0.0).bearings) == 0
-    assert len(too_close_runs(ranges[:2], beam_angles()[:2], 0.0).bearings) == 0
+    assert len(runs_of(ranges, beam_angles(), 0.0).bearings) == 0
+    assert len(runs_of(ranges[:2], beam_angles()[:2], 0.0).bearings) == 0
 
 
 def test_a_run_too_wide_for_the_circle_gives_no_centre():

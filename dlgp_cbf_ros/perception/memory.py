@@ -217,6 +217,15 @@ class FreeSpace:
         Sensor pose ``(x, y, yaw)`` in ``odom`` [m, m, rad].
     range_min, range_max : float
         Valid range interval [m].
+
+    Attributes
+    ----------
+    ranges : numpy.ndarray, shape (K,)
+        The ranges counter-clockwise (a clockwise scan reversed) [m]: beam ``k`` points at
+        ``start + k * increment`` in ``odom``.
+    count, start, increment, wraps
+        Beam count, bearing of the first beam [rad], angle between beams [rad] (>= 0), and
+        whether the beams cover the full turn.
     """
 
     def __init__(self, ranges, angles, sensor, range_min, range_max):
@@ -232,6 +241,7 @@ class FreeSpace:
         self.increment = increment
         self.start = float(sensor[2]) + (float(angles[0]) if count else 0.0)
         self.wraps = count > 1 and count * increment >= 2.0 * math.pi - 0.5 * increment
+        self.ranges = ranges
         with np.errstate(invalid='ignore'):
             usable = np.isfinite(ranges) & (ranges >= range_min)
             free = np.where(usable, np.minimum(ranges, range_max), 0.0)

@@ -331,7 +331,7 @@ class PerceptionPipeline:
             sensor = sensor_pose(pose, p.scan_offset)
             free_space = FreeSpace(ranges, angles, sensor, range_min, range_max)
             if p.memory.blind_silhouettes and p.memory.blind_track_timeout > 0.0:
-                self._follow_silhouettes(free_space, too_close_runs(ranges, angles, sensor[2]),
+                self._follow_silhouettes(free_space, too_close_runs(free_space),
                                          geometry.resolution, dt)
             memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
                                             track_ids, tracks, round_static)
@@ -342,11 +342,28 @@ class PerceptionPipeline:
                                 self._cell_points(occupancy), velocities, track_ids, tracks,
                                 status, memory)
 
+    @staticmethod
+    def _blind_candidates(coasting, cores, extents, free_space):
+        """Which coasting tracks may be movers hidden in the blind zone.
+
+        ``cores`` (T, 2) [m] are their predicted centres and ``extents`` (T,) [m] their
+        outlines' reach from them (major semi-axis plus a cell). Returns whether each outline
+        reaches into the blind zone, and whether each track is a candidate: reported moving,
+        and its outline in the blind zone or the track already marked hidden.
+        """
+        distance = np.hypot(*(cores - free_space.sensor_xy).T)
+        moving = np.array([track.moving for track in coasting])
+        # A mover whose outline, not only its core, reaches into the blind zone may be
+        # hidden: the beams through its core end on its near side.
+        outline_blind = distance - extents < free_space.range_min
+        return outline_blind, moving & (outline_blind
+                                        | np.array([track.hidden for track in coasting]))
+
     def _follow_silhouettes(self, free_space, runs, resolution, dt):
         """Correct coasting round movers in the blind zone by the too-close runs they fit.
 
-        A candidate is a coasting track reported moving, last measured as a circle, whose
-        predicted outline reaches into the blind zone (or which is marked hidden). For each
+        A candidate is a coasting track last measured as a circle that may be a mover hidden in
+        the blind zone (:meth:`_blind_candidates`, the rule of the hidden movers). For each
         candidate and run, :func:`round_silhouette_centre` gives where the circle must be for
         the run to be its silhouette. The pair is admissible if
 
@@ -365,14 +382,14 @@ class PerceptionPipeline:
         tracker = self.tracker
         if not len(runs.bearings) or dt is None:
             return
-        candidates = []
-        for track in tracker.coasting():
-            if not track.moving or track.rim_radius <= 0.0:
-                continue
-            shape = track.filter.ellipse(tracker.params.min_semi_axis)
-            distance = math.hypot(*(track.filter.centre - free_space.sensor_xy))
-            if track.hidden or distance - shape.a - resolution < free_space.range_min:
-                candidates.append(track)
+        coasting = [track for track in tracker.coasting() if track.rim_radius > 0.0]
+        if not coasting:
+            return
+        extent = np.array([track.filter.ellipse(tracker.params.min_semi_axis).a
+                           for track in coasting]) + resolution
+        _, candidate = self._blind_candidates(
+            coasting, np.array([track.filter.centre for track in coasting]), extent, free_space)
+        candidates = [track for track, keep in zip(coasting, candidate) if keep]
         if not candidates:
             return
         gates = tracker.params
@@ -525,13 +542,8 @@ class PerceptionPipeline:
             extent = np.array([shape.a for shape in shapes]) + geometry.resolution
             refuted = np.zeros(len(coasting), dtype=bool)
             if tracker.params.blind_coast_time > 0.0:
-                distance = np.hypot(*(cores - free_space.sensor_xy).T)
-                moving = np.array([track.moving for track in coasting])
-                # A mover whose outline, not only its core, reaches into the blind zone may be
-                # hidden: the beams through its core end on its near side.
-                outline_blind = distance - extent < free_space.range_min
-                candidate = moving & (outline_blind
-                                      | np.array([track.hidden for track in coasting]))
+                outline_blind, candidate = self._blind_candidates(coasting, cores, extent,
+                                                                  free_space)
                 refuted[candidate] = free_space.returned_beyond(cores[candidate],
                                                                 half[candidate])
                 shield = candidate & ~refuted & outline_blind

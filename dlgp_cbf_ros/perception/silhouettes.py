@@ -47,17 +47,13 @@ class Runs:
     increment: float
 
 
-def too_close_runs(ranges, angles, sensor_yaw):
+def too_close_runs(free_space):
     """Find the runs of -inf beams whose both ends are beams that read something else.
 
     Parameters
     ----------
-    ranges : numpy.ndarray, shape (K,)
-        LaserScan ranges [m] (REP-117).
-    angles : numpy.ndarray, shape (K,)
-        Beam angles in the sensor frame [rad], evenly spaced, either direction.
-    sensor_yaw : float
-        Sensor heading in ``odom`` [rad].
+    free_space : ~dlgp_cbf_ros.perception.memory.FreeSpace
+        The scan: its counter-clockwise ranges [m] (REP-117) and their bearings in ``odom``.
 
     Returns
     -------
@@ -65,33 +61,27 @@ def too_close_runs(ranges, angles, sensor_yaw):
         A run that reaches an end of a scan that does not cover the full turn, or a scan whose
         every beam reads -inf, has no edge and is left out.
     """
-    ranges = np.asarray(ranges, dtype=float)
-    angles = np.asarray(angles, dtype=float)
-    count = len(ranges)
+    ranges, count, increment = free_space.ranges, free_space.count, free_space.increment
     empty = Runs(np.zeros(0), np.zeros(0), np.zeros((0, 2)), 0.0)
     if count < 3:
         return empty
-    increment = (angles[-1] - angles[0]) / (count - 1)
-    if increment < 0.0:     # clockwise scan: index the beams counter-clockwise
-        ranges, angles, increment = ranges[::-1], angles[::-1], -increment
-    wraps = count * increment >= 2.0 * math.pi - 0.5 * increment
     too_close = np.isneginf(ranges)
     if too_close.all() or not too_close.any():
         return empty
     # In a full turn, start at a beam that is not too close, so no run crosses the seam.
-    shift = int(np.argmin(too_close)) if wraps else 0
+    shift = int(np.argmin(too_close)) if free_space.wraps else 0
     order = (np.arange(count) + shift) % count
     flags = np.concatenate([[False], too_close[order], [False]]).astype(np.int8)
     steps = np.diff(flags)
     first = np.flatnonzero(steps == 1)
     last = np.flatnonzero(steps == -1) - 1
-    if not wraps:
+    if not free_space.wraps:
         bounded = (first > 0) & (last < count - 1)
         first, last = first[bounded], last[bounded]
     edges = np.stack([ranges[order[(first - 1) % count]], ranges[order[(last + 1) % count]]],
                      axis=1)
     middle = 0.5 * (first + last) + shift
-    bearings = sensor_yaw + angles[0] + middle * increment
+    bearings = free_space.start + middle * increment
     half_widths = 0.5 * (last - first + 1) * increment
     return Runs(bearings, half_widths, edges.reshape(-1, 2), float(increment))
 
