@@ -38,7 +38,8 @@ from dlgp_cbf_ros.domain import localhost_environment, reserve_domain_id
 from dlgp_cbf_ros.launcher.orchestration import (LaunchError, ROS_EXECUTORS, run_as_processes,
                                                  run_in_process)
 from dlgp_cbf_ros.launcher.parameters import (FAULTED_WORLD_NAME, command_types_stamped,
-                                              merge_world_faults, parameter_files, run_overrides,
+                                              lockstep_driver_defaults, merge_world_faults,
+                                              parameter_files, run_overrides,
                                               write_run_parameters)
 from dlgp_cbf_ros.launcher.stack import BARRIER_OF_METHOD, METHODS, PROFILES, run_name
 from dlgp_cbf_ros.metrics import compute_metrics, write_trajectory_csv
@@ -202,8 +203,8 @@ def main(argv=None):
                                                  'ROS_DOMAIN_ID')})
     files = parameter_files(args.method, args.profile)
     extras = [extra.resolve() for extra in args.params]
-    stamped = (command_types_stamped(files + extras) if args.driver is not None
-               else (False, False))
+    stamped = (command_types_stamped(files + extras, lockstep_driver_defaults(args))
+               if args.driver is not None else (False, False))
     files.append(write_run_parameters(args.out, run_overrides(args, world, stamped)))
     files += extras
     if args.bag == DEFAULT_BAG:

@@ -98,6 +98,32 @@ def test_a_driver_puts_the_controller_in_filter_mode_behind_the_driver_node():
     assert stack.stack_nodes('dlgp_cbf', 'straight')[-1] == 'driver_node'
 
 
+def command_types(arguments, user_files=()):
+    """``stamped_cmd`` of the simulator, controller and driver, and ``stamped_cmd_in``."""
+    args = launch_all.parse_args(['--world', str(SHORT_WORLD), *arguments])
+    files = parameters.parameter_files(args.method, args.profile) + list(user_files)
+    stamped = parameters.command_types_stamped(files, parameters.lockstep_driver_defaults(args))
+    overrides = parameters.run_overrides(args, load_world(args.world), stamped)
+    values = {node: overrides[node]['ros__parameters'].get('stamped_cmd')
+              for node in ('sim_node', 'controller_node', 'driver_node')}
+    return values, overrides['driver_node']['ros__parameters']['stamped_cmd_in']
+
+
+def test_a_lockstep_driver_answers_stamped_commands_unless_the_user_asks_otherwise(tmp_path):
+    # The driver answers a stamped command for the step it carries, whatever the order in
+    # which it hears the command and the next step's odometry (separate processes).
+    assert command_types(['--driver', 'random_walk']) == (
+        {'sim_node': True, 'controller_node': True, 'driver_node': True}, False)
+    user = tmp_path / 'user.yaml'
+    user.write_text('controller_node:\n  ros__parameters:\n    stamped_cmd: false\n'
+                    '    stamped_cmd_in: true\n')
+    assert command_types(['--driver', 'straight'], [user]) == (
+        {'sim_node': False, 'controller_node': False, 'driver_node': False}, True)
+    # Real time has no step to answer: the controller's own default.
+    assert command_types(['--driver', 'straight', '--mode', 'realtime']) == (
+        {'sim_node': False, 'controller_node': False, 'driver_node': False}, False)
+
+
 def test_faults_run_the_merged_world_written_next_to_the_outputs(tmp_path):
     result = launch('--world', str(SHORT_WORLD), '--faults', 'scan_drop_probability=0.3',
                     'odom_noise.position=0.01', '--out', str(tmp_path), '--quiet',

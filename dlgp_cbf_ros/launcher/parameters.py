@@ -46,7 +46,9 @@ def run_overrides(args, world, stamped=(False, False)):
 
     With ``--driver`` the controller runs in filter mode behind the driver node, which reads
     ``cmd_vel`` and writes ``cmd_vel_in`` with the controller's types: ``stamped`` is
-    :func:`command_types_stamped` of the run's parameter files.
+    :func:`command_types_stamped` of the run's parameter files, the simulator reading the
+    controller's. (In lockstep the launcher asks for a stamped ``cmd_vel``, see
+    :func:`lockstep_driver_defaults`.)
     """
     from dlgp_cbf_ros.sim.robot import MODELS, PRESETS
     preset = PRESETS[world.robot.preset]
@@ -83,6 +85,8 @@ def run_overrides(args, world, stamped=(False, False)):
         overrides['sim_node']['publish_points'] = True
     if args.driver is not None:
         overrides['controller_node']['mode'] = 'filter'
+        overrides['controller_node']['stamped_cmd'] = bool(stamped[0])
+        overrides['sim_node']['stamped_cmd'] = bool(stamped[0])
         # Lockstep: each step waits for the driver's answer to the previous command, so that
         # which command a step filters does not depend on timing (one process or several).
         overrides['controller_node']['cmd_in_sync'] = ('answer' if sync_mode == 'exact'
@@ -112,10 +116,25 @@ def parameter_value(files, node, name, default):
     return value
 
 
-def command_types_stamped(files):
-    """Whether the controller's ``cmd_vel`` and ``cmd_vel_in`` are TwistStamped under ``files``."""
+def lockstep_driver_defaults(args):
+    """Defaults of the run that the parameter files may still override.
+
+    In lockstep with ``--driver``, ``cmd_vel`` is TwistStamped: the driver answers each command
+    for the step it carries. An unstamped one is answered for the newest odometry, and with the
+    nodes in separate processes the next step's odometry (sent once the simulator has the
+    command) can reach the driver before the command does: a fresh-clone CI run filtered the
+    random walk's next piece one step early that way.
+    """
+    return {'stamped_cmd': True} if args.driver is not None and args.mode == 'lockstep' else {}
+
+
+def command_types_stamped(files, defaults=None):
+    """Whether the controller's ``cmd_vel`` and ``cmd_vel_in`` are TwistStamped under ``files``.
+
+    ``defaults`` (name to value) replace the controller's own defaults.
+    """
     from dlgp_cbf_ros.nodes.controller_node import PARAMETERS
-    defaults = {spec.name: spec.default for spec in PARAMETERS}
+    defaults = {**{spec.name: spec.default for spec in PARAMETERS}, **(defaults or {})}
     return tuple(bool(parameter_value(files, 'controller_node', name, defaults[name]))
                  for name in ('stamped_cmd', 'stamped_cmd_in'))
 

@@ -6,7 +6,9 @@ is matched, then one answer to every ``cmd_vel`` of the controller (for that com
 when it is stamped): the controller filters it at its next step, so the command filtered at
 step k + 1 is the driver's command at the time of step k. In lockstep the launcher sets the
 controller's ``cmd_in_sync: answer``: each step waits for the answer to the previous command,
-so which command a step filters does not depend on timing, in one process or several.
+so which command a step filters does not depend on timing, in one process or several. It also
+makes ``cmd_vel`` stamped: an unstamped command is answered for the newest odometry, and in
+separate processes the next step's odometry can arrive before the command it follows.
 
 Why an answer to the command, not a timer or an answer to each odometry message: a timer's
 commands are not tied to steps, and an answer to odometry could only be paired with its step by
