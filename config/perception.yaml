@@ -68,5 +68,11 @@ perception_node:
     # Silhouettes): with DLGP-CBF+ at-fault collisions 17 -> 8 of 325 worlds (movers 15 -> 4),
     # success 279 -> 289 (2026-12-24).
     memory_blind_silhouettes: true
+    # ... and by the two edge returns of a run it cuts, straddling the minimum range
+    # (docs/perception.md, Silhouettes).
+    memory_cut_silhouettes: true
+    # A blind cell whose beams all read too close (-inf) is seen on its bearing: turns do not
+    # add to its travel (docs/perception.md, Too-close bearings).
+    memory_too_close_bearings: true
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

@@ -163,6 +163,65 @@ def test_remembered_cell_is_forgotten_after_the_travel_bound(range_min):
     assert 0 in kept
 
 
+def turn_beside_blind_cell(params, scan, scans=200):
+    """Turn on the spot 0.1 rad per scan beside :func:`one_cell_memory`'s cell; cells kept.
+
+    ``scan(bearing)`` gives the ranges, ``bearing`` (K,) being each beam's angle from the
+    cell's bearing [rad].
+    """
+    memory, geometry, flat, _, range_min = one_cell_memory(params)
+    cell_bearing = math.atan2(*geometry.centres(flat)[0][::-1])
+    kept = []
+    for k in range(scans):
+        yaw = math.remainder(0.1 * k, 2.0 * math.pi)
+        bearing = np.remainder(beam_angles() + yaw - cell_bearing + math.pi, 2.0 * math.pi)
+        free = FreeSpace(scan(bearing - math.pi), beam_angles(), (0.0, 0.0, yaw), range_min,
+                         RANGE_MAX)
+        update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free,
+                               (0.0, 0.0, yaw), k * PERIOD)
+        kept.append(len(update.cells))
+    return kept
+
+
+def too_close_around_cell(bearing, gap=None):
+    """-inf (REP-117 too close) within 0.3 rad of the cell's bearing, NaN elsewhere; NaN on
+    the beam nearest ``gap`` [rad] too."""
+    ranges = np.where(np.abs(bearing) < 0.3, -math.inf, math.nan)
+    if gap is not None:
+        ranges[np.argmin(np.abs(bearing - gap))] = math.nan
+    return ranges
+
+
+def test_turns_do_not_age_a_blind_cell_whose_beams_all_read_too_close():
+    # 20 rad of turning on the spot at 0.55 m is 11 m of travel, beyond the 1 m bound; but every
+    # beam through the cell reads too close, so the obstacle is seen on the cell's bearing.
+    params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
+    assert turn_beside_blind_cell(params, too_close_around_cell) == [1] * 200
+    # A beam through the cell that reads nothing (NaN) leaves the bearing unconfirmed, and so
+    # does the option off: the turns count as before and the cell is forgotten.
+    for without, scan in ((params, lambda bearing: too_close_around_cell(bearing, gap=0.0)),
+                          (MemoryParams(static_timeout=100.0, blind_timeout=100.0,
+                                        max_travel=1.0, too_close_bearings=False),
+                           too_close_around_cell)):
+        kept = turn_beside_blind_cell(without, scan)
+        assert kept[:10] == [1] * 10 and kept[-100:] == [0] * 100
+
+
+def test_the_path_still_ages_a_blind_cell_whose_beams_all_read_too_close():
+    # Too-close beams tell the bearing, not the range: the path driven still counts.
+    params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
+    memory, geometry, flat, _, range_min = one_cell_memory(params)
+    too_close = np.full(BEAMS, -math.inf)
+    kept = []
+    for k in range(60):
+        pose = (0.05 * (k % 2), 0.0, 0.0)     # back and forth: 0.05 m per scan
+        free = FreeSpace(too_close, beam_angles(), pose, range_min, RANGE_MAX)
+        update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free, pose,
+                               k * PERIOD)
+        kept.append(len(update.cells))
+    assert kept == [1 if 0.05 * k <= 1.0 + 1e-9 else 0 for k in range(60)]
+
+
 def test_a_robot_turning_on_the_spot_beside_a_blind_obstacle_keeps_it_longer_than_a_far_one():
     # 10 rad of turning and 1.3 m of driving (crowds_0_004): an obstacle 0.3 m from the sensor
     # has moved by at most 0.3 m x the heading error, so it is kept; one 5 m away is not.
@@ -630,6 +689,34 @@ def test_silhouettes_follow_a_hidden_mover_that_turns_back_in_the_blind_zone():
             assert np.all(memory.cell_velocities[moving, 0] > 0.1)
     # Without them the prediction walks on through the robot and the mover is lost.
     assert all(mover_error(memory, t) > 0.3 for t, memory in coasting if 7.0 <= t <= 8.0)
+
+
+# A 0.25 m mover walks head-on at 0.5 m/s towards a standing robot and turns back 1.0 m in front
+# of it: its near side is inside the 0.9 m minimum range, its sides beyond, so its run of
+# too-close beams is cut by its own returns, too few to be measured.
+STRADDLER = TurningCircle((3.0, 0.0), 0.25, (-0.5, 0.0), turn_time=2.0 / 0.5)
+
+
+def straddler_errors(params):
+    """(t, distance [m] from STRADDLER's centre to the nearest moving track) while one coasts."""
+    scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [LONG_FAR_WALL, STRADDLER]) for k in range(60)]
+    errors = []
+    for t, _, result in run(scenes, params, fill=-math.inf):
+        truth = STRADDLER.centre(t)
+        tracks = [track for track in result.memory.tracks if math.hypot(track.vx, track.vy) > 0.0]
+        if any(track.unseen_time > 0.0 for track in tracks):
+            errors.append((t, min(math.hypot(track.x - truth[0], track.y - truth[1])
+                                  for track in tracks)))
+    return errors
+
+
+def test_cut_silhouettes_follow_a_mover_that_turns_back_while_straddling_the_minimum_range():
+    followed = straddler_errors(PerceptionParams())
+    coasting = straddler_errors(PerceptionParams(memory=MemoryParams(cut_silhouettes=False)))
+    assert followed and coasting and followed[0][0] == coasting[0][0] < 4.2
+    # Without them the track coasts on towards the robot while the mover walks away.
+    assert max(error for _, error in followed) < 0.1
+    assert max(error for _, error in coasting) > 0.15
 
 
 def test_silhouettes_change_nothing_when_the_driver_drops_too_close_returns():

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from dlgp_cbf_ros.perception.memory import FreeSpace
-from dlgp_cbf_ros.perception.silhouettes import round_silhouette_centre, too_close_runs
+from dlgp_cbf_ros.perception.silhouettes import (cut_silhouette_centre,
+                                                 round_silhouette_centre, too_close_runs)
 from perception_scenes import ANGLE_INCREMENT, beam_angles, Circle, RANGE_MAX, render
 
 RANGE_MIN = 0.9
@@ -104,3 +105,49 @@ def test_a_run_too_wide_for_the_circle_gives_no_centre():
     centre, covariance, distance = round_silhouette_centre(np.zeros(2), 0.0, 0.5 * math.pi,
                                                            0.2, 0.01, ANGLE_INCREMENT)
     assert distance == math.inf and np.all(np.isnan(centre)) and np.all(np.isnan(covariance))
+
+
+@pytest.mark.parametrize('centre, radius', [((0.9, 0.35), 0.2), ((0.0, -1.0), 0.25),
+                                            ((1.0, 0.0), 0.2), ((-0.9, 0.45), 0.15)])
+@pytest.mark.parametrize('yaw', [0.0, 2.0])
+def test_a_run_cut_by_the_circles_own_returns_gives_its_centre(centre, radius, yaw):
+    pose = (1.0, -2.0, yaw)
+    world_centre = np.add(pose[:2], centre)
+    runs = runs_of(blinded_scan([Circle(tuple(world_centre), radius)], pose), beam_angles(),
+                   yaw)
+    assert len(runs.bearings) == 1
+    edges = runs.edge_ranges[0]
+    assert np.all(np.isfinite(edges)) and np.all(edges >= RANGE_MIN)
+    # Taken as the whole silhouette, the run's edges would end inside its circle: rejected.
+    _, _, whole = round_silhouette_centre(np.array(pose[:2]), runs.bearings[0],
+                                          runs.half_widths[0], radius, 0.0, runs.increment)
+    assert np.all(edges < whole + radius)
+    found, covariance, distance = cut_silhouette_centre(
+        np.array(pose[:2]), runs.bearings[0], runs.half_widths[0], edges, RANGE_MIN, radius,
+        0.005, runs.increment)
+    error = found - world_centre
+    assert math.hypot(*error) < 0.01
+    assert error @ np.linalg.solve(covariance, error) < 16.0
+    assert distance == pytest.approx(math.hypot(*centre), abs=0.01)
+
+
+def test_a_run_with_an_edge_beyond_or_short_of_the_circle_gives_no_cut_centre():
+    # A circle wholly inside range_min beside a far wall: the edges return from 3 m and from
+    # nowhere, or one is NaN; and two returns farther apart than the circle's diameter.
+    runs = runs_of(blinded_scan([Circle((0.5, 0.3), 0.2)]), beam_angles(), 0.0)
+    for edges in ([3.0, math.inf], [math.nan, 1.0], [3.0, 3.0], [0.5, 1.0]):
+        _, _, distance = cut_silhouette_centre(np.zeros(2), runs.bearings[0],
+                                               runs.half_widths[0], np.array(edges), RANGE_MIN,
+                                               0.2, 0.02, runs.increment)
+        assert distance == math.inf
+
+
+def test_a_cut_centres_uncertainty_grows_with_the_range_noise_most_along_the_line_of_sight():
+    runs = runs_of(blinded_scan([Circle((1.0, 0.0), 0.2)]), beam_angles(), 0.0)
+    args = (np.zeros(2), runs.bearings[0], runs.half_widths[0], runs.edge_ranges[0], RANGE_MIN,
+            0.2)
+    centre, tight, _ = cut_silhouette_centre(*args, 0.001, runs.increment)
+    same, loose, _ = cut_silhouette_centre(*args, 0.002, runs.increment)
+    assert np.array_equal(centre, same)
+    assert np.all(np.linalg.eigvalsh(loose - tight) > 0.0)
+    assert loose[0, 0] > loose[1, 1]

@@ -160,6 +160,14 @@ PARAMETERS = (
               'REP-117) beams that fits its radius and prediction: it is followed while it '
               'turns back or stops unseen (needs memory_blind_track_timeout > 0; no effect '
               'with a driver that drops the returns inside its minimum range)'),
+    ParamSpec('memory_cut_silhouettes', True, 'with memory_blind_silhouettes, a run of '
+              'too-close beams whose two edge beams return from the mover itself (it straddles '
+              'the minimum range) also corrects its track, by the circle of its radius through '
+              'the two returns'),
+    ParamSpec('memory_too_close_bearings', True, 'a remembered cell in the blind zone every '
+              'beam through which reads too close (-inf, REP-117) is seen on its bearing: the '
+              "robot's turns do not add to its travel, only its path does (no effect with a "
+              'driver that drops the returns inside its minimum range)'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -228,7 +236,9 @@ def pipeline_params(values):
                               footprint_radius=values.footprint_radius,
                               hidden_skip_background=values.memory_hidden_skip_background,
                               unobserved_frontier=values.memory_unobserved_frontier,
-                              blind_silhouettes=values.memory_blind_silhouettes)
+                              blind_silhouettes=values.memory_blind_silhouettes,
+                              cut_silhouettes=values.memory_cut_silhouettes,
+                              too_close_bearings=values.memory_too_close_bearings)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

@@ -30,7 +30,12 @@ Inside the blind zone the travel bound is the one that matters: a robot stopped 
 wall has no odometry drift and must not forget the wall however long it waits, and an obstacle
 that left is refuted by the returns through its cells (above), so ``blind_timeout`` is only a
 long backstop (600 s by default; it was 60 s, and a robot stalled in a U trap for 60 s forgot
-the trap's wall and drove into it). A
+the trap's wall and drove into it). With ``too_close_bearings``, a blind cell every beam through
+which reads too close (-inf, REP-117: something is nearer than ``range_min`` on that bearing) is
+seen on its bearing, so the scan's turn does not add to its travel (a heading error would have
+moved the cell off those beams); the path still does (the beams do not tell the range). A robot
+jammed beside an obstacle, swinging its heading back and forth, otherwise forgot it by turning
+alone. A
 cell is forgotten when its trust falls below 0, so the bounds are hard: no static cell outlives
 ``blind_timeout`` seconds or ``max_travel`` metres without confirmation, none outside the blind
 zone outlives ``static_timeout``. The memory spans the perception grid; cells leaving it are
@@ -179,6 +184,14 @@ class MemoryParams:
         is corrected by the silhouette of too-close (-inf) beams that fits its radius and
         prediction (:mod:`~dlgp_cbf_ros.perception.silhouettes`; needs
         ``blind_track_timeout`` > 0).
+    cut_silhouettes : bool
+        With ``blind_silhouettes``, a run of too-close beams whose two edge beams return from
+        the circle itself (a mover straddling ``range_min``) also corrects its track, by the
+        circle of the track's radius through the two returns
+        (:func:`~dlgp_cbf_ros.perception.silhouettes.cut_silhouette_centre`).
+    too_close_bearings : bool
+        A blind cell every beam through which reads too close (-inf) is seen on its bearing:
+        the scan's turn does not add to its travel, only the path does (module docstring).
     """
 
     static_timeout: float = 10.0
@@ -194,6 +207,8 @@ class MemoryParams:
     hidden_skip_background: bool = False
     unobserved_frontier: bool = False
     blind_silhouettes: bool = True
+    cut_silhouettes: bool = True
+    too_close_bearings: bool = True
 
 
 def trust_value(trust):
@@ -378,6 +393,23 @@ def _proven(per_beam, x, y, radius, nearest, sensor_x, sensor_y, start, incremen
     return valid and rho - radius >= nearest and _smallest(per_beam, lo, hi) > rho + radius
 
 
+@njit('boolean(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
+      ' boolean)', cache=True)
+def _too_close(ranges, x, y, radius, sensor_x, sensor_y, start, increment, wraps):
+    """Whether every beam through a valid disc (:func:`_beam_window`) reads too close (-inf).
+
+    ``ranges`` (K >= 2) are the scan's ranges counter-clockwise.
+    """
+    lo, hi, valid, _ = _beam_window(x, y, radius, sensor_x, sensor_y, start, increment,
+                                    ranges.shape[0], wraps)
+    if not valid:
+        return False
+    for beam in range(lo, hi + 1):
+        if ranges[beam % ranges.shape[0]] != -np.inf:
+            return False
+    return True
+
+
 @njit('void(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
       ' boolean)', cache=True)
 def _clear_disc(per_beam, x, y, radius, sensor_x, sensor_y, start, increment, wraps):
@@ -488,15 +520,16 @@ def _cell_centre(cell, resolution, origin_x, origin_y, width):
     types.float64, types.float64, types.float64, types.float64[::1],
     types.float64, types.float64, types.float64, types.int64,
     types.float64[::1], types.float64[::1], types.float64, types.float64, types.float64,
-    types.float64, types.boolean, types.float64,
+    types.float64, types.boolean, types.float64, types.float64[::1], types.boolean,
     RECORD_TYPE[::1], types.int64[::1], types.float64[:, ::1], types.float64[::1]), cache=True)
 def _update_records(records, seen_static, static_points, seen_cells, stamp, path, turn, bounds,
                     resolution, origin_x, origin_y, width, free, returned, sensor_x, sensor_y,
-                    start, increment, wraps, range_min, updated, kept_cells, kept_points,
-                    kept_trust):
+                    start, increment, wraps, range_min, ranges, too_close_bearings, updated,
+                    kept_cells, kept_points, kept_trust):
     """:meth:`ObstacleMemory.update` on the records, once they are on this scan's grid.
 
-    ``bounds`` holds ``static_timeout``, ``blind_timeout``, ``max_travel``, ``background_age``.
+    ``bounds`` holds ``static_timeout``, ``blind_timeout``, ``max_travel``, ``background_age``;
+    ``ranges`` the scan's ranges counter-clockwise (:attr:`FreeSpace.ranges`).
     Writes the new records into ``updated`` (room for ``len(records) + len(seen_static)``) and
     the remembered cells not in ``seen_cells`` into ``kept_*`` (room for the same); blocks the
     beams through the blind ones in ``free``. Returns the number of records, of kept cells, of
@@ -509,9 +542,10 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
     # it was last seen grows by the step's: the path plus the turn times the module docstring's
     # lever (the cell's range, at most range_min). Static cells are refreshed or stored; a
     # record under a mover has its clock restarted; the records not in seen_cells are kept for
-    # the evidence below.
+    # the evidence below, which their travel waits for.
     capacity = updated.shape[0]
     unseen = np.empty(capacity, dtype=np.int64)
+    travelled = np.empty(capacity, dtype=np.bool_)     # an old record, not refreshed
     centres = np.empty((capacity, 2))
     rho = np.empty(capacity)
     unseen_count = size = old = static = seen = 0
@@ -532,7 +566,8 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
         rho[unseen_count] = np.hypot(x - sensor_x, y - sensor_y)
         if is_record:
             updated[size] = records[old - 1]
-            updated[size].travel += path + min(rho[unseen_count], range_min) * turn
+            if is_seen:     # an unseen record's travel waits for the evidence below
+                updated[size].travel += path + min(rho[unseen_count], range_min) * turn
         if is_static:
             if not is_record:
                 updated[size].cell = cell
@@ -547,6 +582,7 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
             updated[size].stored_since = stamp
         if not is_seen:
             unseen[unseen_count] = size
+            travelled[unseen_count] = is_record and not is_static
             unseen_count += 1
         size += 1
     # The evidence (none from a scan of fewer than two beams). A blind cell is cleared only if
@@ -567,6 +603,17 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
         if evidence and not blind[index]:
             cleared[index] = _proven(free, centres[index, 0], centres[index, 1], half,
                                      range_min, *frame)
+    # The step's travel; a blind cell every beam of which reads too close is seen on its bearing
+    # (too_close_bearings), so the heading error a turn adds to its place is observed.
+    for index in range(unseen_count):
+        record = updated[unseen[index]]
+        if not travelled[index]:
+            continue
+        if (too_close_bearings and evidence and blind[index]
+                and _too_close(ranges, centres[index, 0], centres[index, 1], half, *frame)):
+            record.travel += path
+        else:
+            record.travel += path + min(rho[index], range_min) * turn
     # Decay, then drop the cleared and the forgotten records.
     dropped = np.zeros(size, dtype=np.bool_)
     kept = blind_kept = cleared_count = forgotten_count = 0
@@ -687,7 +734,8 @@ class ObstacleMemory:
             self._bounds,
             float(geometry.resolution), float(geometry.origin_x), float(geometry.origin_y),
             int(geometry.width), free_space.free, free_space.returned, *free_space._frame(),
-            free_space.range_min, updated, kept_cells, kept_points, kept_trust)
+            free_space.range_min, np.ascontiguousarray(free_space.ranges, dtype=float),
+            self.params.too_close_bearings, updated, kept_cells, kept_points, kept_trust)
         self.records = updated[:stored]
         return MemoryCells(kept_cells[:kept], kept_points[:kept],
                            trust_value(kept_trust[:kept]), blind, cleared, forgotten)

@@ -24,7 +24,8 @@ from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
-from dlgp_cbf_ros.perception.silhouettes import round_silhouette_centre, too_close_runs
+from dlgp_cbf_ros.perception.silhouettes import (cut_silhouette_centre, round_silhouette_centre,
+                                                 too_close_runs)
 from dlgp_cbf_ros.perception.tracking import Tracker, TrackerParams
 from dlgp_cbf_ros.perception.unobserved import ObservedSpace
 
@@ -374,7 +375,9 @@ class PerceptionPipeline:
         - the circle's near side is inside the minimum range, and not within
           ``footprint_radius`` of the sensor (it would touch the robot);
         - neither edge beam ends nearer than the circle's far side (the run may then be only
-          the part of it inside the minimum range).
+          the part of it inside the minimum range). With ``cut_silhouettes``, a run that fails
+          this may be cut by the circle's own returns: :func:`cut_silhouette_centre` gives
+          the centre from its two edge returns instead, off the footprint as above.
 
         Pairs are chosen by minimum total distance (Kuhn-Munkres) and each chosen pair
         corrects the track's centre (shape unchanged).
@@ -395,6 +398,7 @@ class PerceptionPipeline:
         gates = tracker.params
         noise = gates.kalman.position_noise
         footprint = self.params.memory.footprint_radius
+        cut = self.params.memory.cut_silhouettes
         cost = np.full((len(candidates), len(runs.bearings)), np.inf)
         found = {}
         for row, track in enumerate(candidates):
@@ -407,15 +411,20 @@ class PerceptionPipeline:
             # the others are skipped first, with a margin so that the test itself decides.
             widths = ((runs.half_widths > math.asin(rho / (free_space.range_min + rho)) - 1e-9)
                       & (runs.half_widths < math.asin(rho / (footprint + rho)) + 1e-9))
-            for col in np.flatnonzero(widths):
+            for col in (range(len(runs.bearings)) if cut else np.flatnonzero(widths)):
                 centre, covariance, distance = round_silhouette_centre(
                     free_space.sensor_xy, runs.bearings[col], runs.half_widths[col], rho, noise,
-                    runs.increment)
-                if not footprint <= distance - rho < free_space.range_min:
-                    continue
+                    runs.increment) if widths[col] else (None, None, math.inf)
                 edges = runs.edge_ranges[col]
-                if np.any(np.isnan(edges)) or np.any(edges < distance + rho):
-                    continue
+                if not (footprint <= distance - rho < free_space.range_min
+                        and not np.any(np.isnan(edges)) and np.all(edges >= distance + rho)):
+                    if not cut:
+                        continue
+                    centre, covariance, distance = cut_silhouette_centre(
+                        free_space.sensor_xy, runs.bearings[col], runs.half_widths[col], edges,
+                        free_space.range_min, rho, noise, runs.increment)
+                    if not footprint <= distance - rho:
+                        continue
                 offset = centre - predicted
                 gap = math.hypot(*offset)
                 if gap > gates.gate_distance:

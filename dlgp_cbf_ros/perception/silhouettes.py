@@ -11,6 +11,12 @@ track (``MemoryParams.blind_silhouettes``), so that its prediction follows the m
 turns back or stops unseen, instead of coasting on the velocity it had when it entered the
 blind zone.
 
+A mover that straddles the minimum range has a run *cut* by its own returns: the beams just
+outside the run hit the same circle beyond ``range_min``, and the run is only the part of the
+silhouette inside it. Both edges are then cut (a circle's two tangent
+points are equally far from the sensor), and the circle of known radius through the two edge
+returns is where it is (:func:`cut_silhouette_centre`, ``MemoryParams.cut_silhouettes``).
+
 What a run does not say: which obstacle it is (the caller gates it against a track's
 prediction), or whether two obstacles are side by side in it (a wider run puts the centre
 nearer to the sensor: the belief errs towards the robot). A driver that drops the returns
@@ -124,3 +130,94 @@ def round_silhouette_centre(sensor_xy, bearing, half_width, radius, radius_std, 
     normal = np.array([-direction[1], direction[0]])
     covariance = along_var * np.outer(direction, direction) + across_var * np.outer(normal, normal)
     return np.asarray(sensor_xy, dtype=float) + distance * direction, covariance, distance
+
+
+def _two_points(first, second, radius):
+    """Centre of the circle of ``radius`` through ``first`` and ``second`` (2,) [m].
+
+    The one beyond their chord as seen from the origin, where beams from the origin enter it
+    at both points; a list of it, or an empty one.
+    """
+    chord = second - first
+    half = 0.5 * math.hypot(*chord)
+    if not 0.0 < half <= radius:
+        return []
+    middle = 0.5 * (first + second)
+    normal = np.array([-chord[1], chord[0]]) / (2.0 * half)
+    if float(normal @ middle) < 0.0:
+        normal = -normal
+    centre = middle + math.sqrt(radius * radius - half * half) * normal
+    if float((centre - first) @ first) > 0.0 and float((centre - second) @ second) > 0.0:
+        return [centre]
+    return []
+
+
+def _edge_points(bearing, half_width, edge_ranges, increment):
+    """Where the two edge beams of a run end, relative to the sensor [m].
+
+    The edge beams are half an increment outside the run's ends.
+    """
+    bearings = (bearing - half_width - 0.5 * increment, bearing + half_width + 0.5 * increment)
+    return [edge_ranges[side] * np.array([math.cos(bearings[side]), math.sin(bearings[side])])
+            for side in (0, 1)]
+
+
+def cut_silhouette_centre(sensor_xy, bearing, half_width, edge_ranges, range_min, radius,
+                          range_std, increment):
+    """Centre of a circle of ``radius`` that straddles the minimum range and casts one run.
+
+    The two tangent points of a circle are equally far from the sensor, so when they are beyond
+    ``range_min`` both edge beams of its run return from the circle itself (the run is only its
+    part inside the minimum range). The circle through both returns, beyond their chord, is
+    kept if its near side is inside ``range_min``.
+
+    Parameters
+    ----------
+    sensor_xy : numpy.ndarray, shape (2,)
+        Sensor position in ``odom`` [m].
+    bearing, half_width : float
+        The run's middle bearing and half-width [rad] (:func:`too_close_runs`).
+    edge_ranges : numpy.ndarray, shape (2,)
+        The run's edge beams, clockwise then counter-clockwise [m] (:attr:`Runs.edge_ranges`):
+        both must be finite and at least ``range_min``.
+    range_min : float
+        The scan's minimum range [m].
+    radius : float
+        The circle's radius [m].
+    range_std : float
+        Standard deviation of a return's range [m].
+    increment : float
+        Angle between beams [rad].
+
+    Returns
+    -------
+    centre : numpy.ndarray, shape (2,)
+        Centre [m]; NaN where no circle fits.
+    covariance : numpy.ndarray, shape (2, 2)
+        Its covariance [m^2] from the two ranges, propagated by central differences (it grows
+        along the line of sight as the chord nears the diameter); NaN where a change of one
+        range by ``range_std`` loses the solution.
+    distance : float
+        Centre distance from the sensor [m]; ``inf`` where no circle fits.
+    """
+    nothing = np.full(2, np.nan), np.full((2, 2), np.nan), math.inf
+    edges = np.asarray(edge_ranges, dtype=float)
+    if not (np.all(np.isfinite(edges)) and np.all(edges >= range_min)):
+        return nothing
+    found = _two_points(*_edge_points(bearing, half_width, edges, increment), radius)
+    if not found or not math.hypot(*found[0]) - radius < range_min:
+        return nothing
+    centre = found[0]
+    covariance = np.zeros((2, 2))
+    for side in (0, 1):
+        ends = []
+        for step in (-range_std, range_std):
+            moved = edges.copy()
+            moved[side] += step
+            solution = _two_points(*_edge_points(bearing, half_width, moved, increment), radius)
+            if not solution:
+                return nothing
+            ends.append(solution[0])
+        column = 0.5 * (ends[1] - ends[0])
+        covariance += np.outer(column, column)
+    return np.asarray(sensor_xy, dtype=float) + centre, covariance, math.hypot(*centre)
