@@ -256,7 +256,7 @@ class FreeSpace:
         self.increment = increment
         self.start = float(sensor[2]) + (float(angles[0]) if count else 0.0)
         self.wraps = count > 1 and count * increment >= 2.0 * math.pi - 0.5 * increment
-        self.ranges = ranges
+        self.ranges = np.ascontiguousarray(ranges)
         with np.errstate(invalid='ignore'):
             usable = np.isfinite(ranges) & (ranges >= range_min)
             free = np.where(usable, np.minimum(ranges, range_max), 0.0)
@@ -734,8 +734,8 @@ class ObstacleMemory:
             self._bounds,
             float(geometry.resolution), float(geometry.origin_x), float(geometry.origin_y),
             int(geometry.width), free_space.free, free_space.returned, *free_space._frame(),
-            free_space.range_min, np.ascontiguousarray(free_space.ranges, dtype=float),
-            self.params.too_close_bearings, updated, kept_cells, kept_points, kept_trust)
+            free_space.range_min, free_space.ranges, self.params.too_close_bearings, updated,
+            kept_cells, kept_points, kept_trust)
         self.records = updated[:stored]
         return MemoryCells(kept_cells[:kept], kept_points[:kept],
                            trust_value(kept_trust[:kept]), blind, cleared, forgotten)

@@ -13,9 +13,9 @@ blind zone.
 
 A mover that straddles the minimum range has a run *cut* by its own returns: the beams just
 outside the run hit the same circle beyond ``range_min``, and the run is only the part of the
-silhouette inside it. Both edges are then cut (a circle's two tangent
-points are equally far from the sensor), and the circle of known radius through the two edge
-returns is where it is (:func:`cut_silhouette_centre`, ``MemoryParams.cut_silhouettes``).
+silhouette inside it. Both edges are then cut (a circle's two tangent points are equally far
+from the sensor), and the circle of known radius through the two edge returns is where it is
+(:func:`cut_silhouette_centre`, ``MemoryParams.cut_silhouettes``).
 
 What a run does not say: which obstacle it is (the caller gates it against a track's
 prediction), or whether two obstacles are side by side in it (a wider run puts the centre
@@ -133,33 +133,23 @@ def round_silhouette_centre(sensor_xy, bearing, half_width, radius, radius_std, 
 
 
 def _two_points(first, second, radius):
-    """Centre of the circle of ``radius`` through ``first`` and ``second`` (2,) [m].
+    """Centre of the circle of ``radius`` through ``first`` and ``second`` (2,) [m], or None.
 
     The one beyond their chord as seen from the origin, where beams from the origin enter it
-    at both points; a list of it, or an empty one.
+    at both points.
     """
     chord = second - first
     half = 0.5 * math.hypot(*chord)
     if not 0.0 < half <= radius:
-        return []
+        return None
     middle = 0.5 * (first + second)
     normal = np.array([-chord[1], chord[0]]) / (2.0 * half)
     if float(normal @ middle) < 0.0:
         normal = -normal
     centre = middle + math.sqrt(radius * radius - half * half) * normal
     if float((centre - first) @ first) > 0.0 and float((centre - second) @ second) > 0.0:
-        return [centre]
-    return []
-
-
-def _edge_points(bearing, half_width, edge_ranges, increment):
-    """Where the two edge beams of a run end, relative to the sensor [m].
-
-    The edge beams are half an increment outside the run's ends.
-    """
-    bearings = (bearing - half_width - 0.5 * increment, bearing + half_width + 0.5 * increment)
-    return [edge_ranges[side] * np.array([math.cos(bearings[side]), math.sin(bearings[side])])
-            for side in (0, 1)]
+        return centre
+    return None
 
 
 def cut_silhouette_centre(sensor_xy, bearing, half_width, edge_ranges, range_min, radius,
@@ -204,20 +194,23 @@ def cut_silhouette_centre(sensor_xy, bearing, half_width, edge_ranges, range_min
     edges = np.asarray(edge_ranges, dtype=float)
     if not (np.all(np.isfinite(edges)) and np.all(edges >= range_min)):
         return nothing
-    found = _two_points(*_edge_points(bearing, half_width, edges, increment), radius)
-    if not found or not math.hypot(*found[0]) - radius < range_min:
+    # The edge beams are half an increment outside the run's ends.
+    directions = [np.array([math.cos(edge), math.sin(edge)])
+                  for edge in (bearing - half_width - 0.5 * increment,
+                               bearing + half_width + 0.5 * increment)]
+    centre = _two_points(edges[0] * directions[0], edges[1] * directions[1], radius)
+    if centre is None or not math.hypot(*centre) - radius < range_min:
         return nothing
-    centre = found[0]
     covariance = np.zeros((2, 2))
     for side in (0, 1):
         ends = []
         for step in (-range_std, range_std):
             moved = edges.copy()
             moved[side] += step
-            solution = _two_points(*_edge_points(bearing, half_width, moved, increment), radius)
-            if not solution:
+            solution = _two_points(moved[0] * directions[0], moved[1] * directions[1], radius)
+            if solution is None:
                 return nothing
-            ends.append(solution[0])
+            ends.append(solution)
         column = 0.5 * (ends[1] - ends[0])
         covariance += np.outer(column, column)
     return np.asarray(sensor_xy, dtype=float) + centre, covariance, math.hypot(*centre)
