@@ -11,5 +11,7 @@ barrier_node:
     downsample_strategy: voxel_nearest
     voxel_size: 0.2
     max_points: 30
+    # The paper's nearest points, by distance alone.
+    approach_horizon: 0.0
     input_timeout: 0.5
     publish_field: false

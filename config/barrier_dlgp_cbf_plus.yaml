@@ -14,6 +14,17 @@ barrier_node:
     # on 100 random + 100 clutter worlds, 4 -> 1 with 150 ms command latency
     # (docs/experiment_and_campaigns.md, Campaign: DLGP-CBF+ rows per cluster and braking distance).
     plus_max_rows: 4
+    # Rows for movers (docs/barrier.md): cells whose velocities differ by more than
+    # plus_split_speed are never one cluster (a mover beside a static obstacle keeps its own
+    # row); after the 4 nearest rows up to 4 closing ones are added, ranked by h + tau dh/dt,
+    # and the 60 cells fitted are ranked by distance minus tau times the speed toward the robot
+    # (tau = approach_horizon = 1 / alpha_gain of controller_dlgp_cbf_plus.yaml); every
+    # cluster's h is lowered by plus_mover_headway times its speed. 450 go-to-goal worlds
+    # (seed 0 all four families, seed 1 crowds and corridors): collisions 49 -> 29 (p = 0.009),
+    # at fault 10 -> 10, success 392 -> 401 (docs/experiment_and_campaigns.md, Rows for movers).
+    plus_split_speed: 0.05
+    approach_horizon: 1.0
+    plus_mover_headway: 1.0
     # The same rows at the robot centre too, written for the leading point velocity, keeping the
     # body disc off the cells (body_margin 0): the leading point rows alone let the flank or the
     # back of the robot reach an obstacle. At-fault collisions 30 -> 22 on 325 worlds

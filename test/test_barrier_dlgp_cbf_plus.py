@@ -173,6 +173,91 @@ def test_rows_keep_a_mover_on_one_side_apart_from_a_static_obstacle_on_the_other
     assert several.h[1] == pytest.approx(0.7 - rows.zero_distance, abs=2.0 * rows.length_scale)
 
 
+def mover_beside_static_cylinder():
+    """A static cylinder 0.6 m from the origin and a mover 0.3 m behind it, closing in."""
+    static, mover = cylinder((0.0, 0.9), radius=0.3), cylinder((0.0, 1.65), radius=0.15)
+    velocities = np.vstack([np.zeros_like(static), np.tile([0.0, -0.5], (len(mover), 1))])
+    return np.vstack([static, mover]), velocities
+
+
+def test_a_mover_in_a_static_obstacles_cluster_is_invisible_to_its_row_unless_split_by_speed():
+    points, velocities = mover_beside_static_cylinder()
+    merged = DLGPCBFPlus(max_rows=4)
+    merged.fit(points, velocities)
+    split = DLGPCBFPlus(max_rows=4, split_speed=0.05)
+    split.fit(points, velocities)
+    assert merged.cluster_count == 1 and split.cluster_count == 2
+    one, two = merged.evaluate_rows([0.0, 0.0]), split.evaluate_rows([0.0, 0.0])
+    # Merged, the static surface is the smooth minimum and the mover does not move the row.
+    assert one.dh_dt[0] == pytest.approx(0.0, abs=1e-9)
+    # Split: the same static row, and the mover's row, closing in at 0.5 m/s.
+    assert two.h[0] == pytest.approx(one.h[0], abs=1e-12)
+    assert two.dh_dt[1] == pytest.approx(-0.5, abs=5e-3)
+    assert two.h[1] == pytest.approx(1.5 - split.zero_distance, abs=2.0 * split.length_scale)
+    # Below the split speed the velocities do not split a cluster.
+    slow = DLGPCBFPlus(max_rows=4, split_speed=0.6)
+    slow.fit(points, velocities)
+    assert slow.cluster_count == 1
+
+
+def test_row_horizon_adds_a_closing_mover_after_the_nearest_rows():
+    statics = [cylinder(c, radius=0.1, count=12) for c in ((0.6, 0.0), (0.0, 0.7), (-0.8, 0.0))]
+    mover = cylinder((0.0, -1.5), radius=0.1, count=12)
+    receding = cylinder((1.6, 0.0), radius=0.1, count=12)
+    points = np.vstack(statics + [mover, receding])
+    velocities = np.vstack([np.zeros((36, 2)), np.tile([0.0, 0.75], (12, 1)),
+                            np.tile([0.75, 0.0], (12, 1))])
+    by_h = DLGPCBFPlus(max_rows=2)
+    by_h.fit(points, velocities)
+    ahead = DLGPCBFPlus(max_rows=2, row_horizon=1.0)
+    ahead.fit(points, velocities)
+    rows_h, rows_ahead = by_h.evaluate_rows([0.0, 0.0]), ahead.evaluate_rows([0.0, 0.0])
+    # By h the mover (h = 1.4 - 0.224) is the fourth row and left out. With the horizon the two
+    # nearest stay and the closing mover follows; the static third cylinder and the receding
+    # one do not close in and are not added.
+    assert len(rows_h.h) == 2 and len(rows_ahead.h) == 3
+    np.testing.assert_array_equal(rows_ahead.h[:2], rows_h.h)
+    np.testing.assert_array_equal(rows_ahead.grad[:2], rows_h.grad)
+    assert rows_ahead.dh_dt[2] == pytest.approx(-0.75, abs=5e-3)
+    assert rows_ahead.h[2] == pytest.approx(1.4 - ahead.zero_distance, abs=0.02)
+    # The safe set is the same: evaluate is still the smallest h.
+    assert ahead.evaluate([0.0, 0.0]).h == rows_h.h[0]
+
+
+def test_mover_headway_lowers_a_movers_row_by_its_speed_and_leaves_static_rows():
+    points, velocities = mover_beside_static_cylinder()
+    plain = DLGPCBFPlus(max_rows=4, split_speed=0.05)
+    plain.fit(points, velocities)
+    headway = DLGPCBFPlus(max_rows=4, split_speed=0.05, mover_headway=0.8)
+    headway.fit(points, velocities)
+    before, after = plain.evaluate_rows([0.0, 0.0]), headway.evaluate_rows([0.0, 0.0])
+    # The mover (0.5 m/s) keeps 0.8 s x 0.5 m/s = 0.4 m more; gradients and rates unchanged.
+    np.testing.assert_allclose(after.h, before.h - [0.0, 0.4], atol=1e-12)
+    np.testing.assert_array_equal(after.grad, before.grad)
+    np.testing.assert_array_equal(after.dh_dt, before.dh_dt)
+    assert headway.evaluate_many([[0.0, 0.0]]).h[0] == after.h[0]
+
+
+def test_the_packaged_barrier_keeps_a_closing_mover_beside_a_static_obstacle_as_a_row():
+    params = load_barrier_config('dlgp_cbf_plus')
+    barrier = make_barrier(params)
+    points, velocities = mover_beside_static_cylinder()
+    barrier.fit(*training_set(params, points, velocities, [0.0, 0.0]))
+    rows = barrier.evaluate_rows([0.0, 0.0])
+    mover = np.argmin(rows.dh_dt)
+    assert rows.dh_dt[mover] == pytest.approx(-0.5, abs=5e-3)
+    # The row is lowered by the headway: 1.5 m from the mover's cells, h = 1.5 - 0.224 - T x 0.5.
+    assert rows.h[mover] == pytest.approx(1.5 - barrier.zero_distance
+                                          - 0.5 * params.plus_mover_headway, abs=0.02)
+
+
+@pytest.mark.parametrize('name', ['split_speed', 'row_horizon', 'mover_headway'])
+@pytest.mark.parametrize('value', [-0.1, np.nan, np.inf])
+def test_mover_options_must_be_finite_and_non_negative(name, value):
+    with pytest.raises(ValueError, match=name):
+        DLGPCBFPlus(max_rows=4, **{name: value})
+
+
 def test_evaluate_with_rows_is_the_smallest_row_and_max_rows_caps_the_rows():
     centres = [(0.0, 1.0), (1.5, 0.0), (0.0, -2.0), (-2.5, 0.0)]
     points = np.vstack([cylinder(c, count=20) for c in centres])

@@ -97,6 +97,26 @@ def test_nearest_to_keeps_the_closest_points_with_their_velocities():
     np.testing.assert_allclose(kept_velocities, [[10.0, 0.0], [20.0, 0.0]])
 
 
+def test_a_horizon_counts_a_point_nearer_by_its_speed_toward_the_robot():
+    points = np.array([[0.5, 0.0], [0.0, 0.8], [2.0, 0.0], [-1.5, 0.0]])
+    # The third closes in at 1 m/s, the fourth moves away at 1 m/s.
+    velocities = np.array([[0.0, 0.0], [0.0, 0.0], [-1.0, 0.0], [-1.0, 0.0]])
+    by_distance, _ = nearest_to(points, velocities, [0.0, 0.0], 2)
+    ahead, ahead_velocities = nearest_to(points, velocities, [0.0, 0.0], 3, horizon=1.5)
+    np.testing.assert_array_equal(by_distance, points[:2])
+    # 2.0 - 1.5 x 1.0 = 0.5 ties with the first point (lower index first); the receding
+    # point counts at its distance, 1.5, and is left out.
+    np.testing.assert_array_equal(ahead, points[[0, 2, 1]])
+    np.testing.assert_array_equal(ahead_velocities, velocities[[0, 2, 1]])
+    same, _ = nearest_to(points, velocities, [0.0, 0.0], 4, horizon=0.0)
+    np.testing.assert_array_equal(same, points[np.argsort(np.hypot(*points.T), kind='stable')])
+    on_robot, _ = nearest_to(np.zeros((1, 2)), np.ones((1, 2)), [0.0, 0.0], 1, horizon=1.0)
+    np.testing.assert_array_equal(on_robot, np.zeros((1, 2)))
+    for horizon in (-1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match='horizon'):
+            nearest_to(points, velocities, [0.0, 0.0], 2, horizon=horizon)
+
+
 def test_default_downsampling_bounds_the_point_count():
     points = np.random.default_rng(0).uniform(-5, 5, size=(2000, 2))
     kept, _ = downsample(points, None, [0.0, 0.0])

@@ -294,6 +294,9 @@ def test_reactivated_controller_does_not_take_a_command_received_before_as_fresh
      'body_rows and stop_rows need barrier dlgp_cbf_plus', ('stop_rows', False)),
     ('barrier_node', {'barrier': 'dlgp_cbf_plus', 'plus_max_rows': 12, 'body_rows': True,
                       'stop_rows': True}, 'plus_max_rows must be <= 10', ('plus_max_rows', 4)),
+    ('barrier_node', {'barrier': 'dlgp_cbf_plus', 'plus_max_rows': 6, 'body_rows': True,
+                      'stop_rows': True, 'approach_horizon': 1.0},
+     'doubled by approach_horizon', ('plus_max_rows', 5)),
 ])
 def test_configure_with_bad_parameters_fails_and_succeeds_once_they_are_fixed(
         name, parameters, reason, fix, ros_context, executor, make_node, spin):

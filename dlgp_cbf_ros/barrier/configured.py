@@ -73,7 +73,9 @@ def make_barrier(params):
         return DLGPCBFPlus(length_scale=params.plus_length_scale,
                            robot_radius=params.footprint_radius,
                            safety_margin=params.safety_margin, nugget=params.plus_nugget,
-                           max_rows=params.plus_max_rows)
+                           max_rows=params.plus_max_rows, split_speed=params.plus_split_speed,
+                           row_horizon=params.approach_horizon,
+                           mover_headway=params.plus_mover_headway)
     raise ValueError(f'barrier must be one of {BARRIERS}, got {params.barrier!r}')
 
 
@@ -99,4 +101,4 @@ def training_set(params, points, velocities, robot):
         samples = gp_cbf_samples(points, robot, params.sensing_distance, params.d_sample)
         return samples, None
     return downsample(points, velocities, robot, params.downsample_strategy,
-                      params.voxel_size, params.max_points)
+                      params.voxel_size, params.max_points, params.approach_horizon)

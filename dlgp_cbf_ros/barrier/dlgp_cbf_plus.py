@@ -43,6 +43,26 @@ passes with its margin on both sides, so two obstacles the robot can stand betwe
 one cluster), one barrier h_k is fitted per cluster and :meth:`DLGPCBFPlus.evaluate_rows`
 returns the K rows with the smallest h_k. Requiring h_k >= 0 for every cluster is requiring
 min_k h_k >= 0, the same safe set; :meth:`~DLGPCBFPlus.evaluate` then returns the smallest row.
+
+Three options make the rows follow movers (off by default; docs/barrier.md, Rows for movers):
+
+* ``split_speed`` > 0: two points whose velocities differ by more than ``split_speed`` are never
+  linked. Within one cluster the smooth minimum (temperature l = 0.01 m) is the nearest point's
+  distance and dh/dt that point's motion, so a mover that joins a static obstacle's cluster is
+  invisible to the row until it is nearer than the static surface, and then the robot has no
+  time left to get away. Split, the mover is a row of its own and the safe set is unchanged
+  (min_k h_k over finer clusters is the same minimum).
+* ``row_horizon`` tau > 0: after the K rows with the smallest h_k, up to K more of the closing
+  clusters (dh_k/dt < 0) with the smallest h_k + tau dh_k/dt, the barrier tau seconds ahead if
+  the robot stood still. With tau = 1 / alpha (the controller's ``alpha_gain``) that is the
+  order of the rows' violation at u = 0, dh_k/dt + alpha h_k: a mover closing in at 0.5 m/s
+  from h = 0.7 m is a row even when four static surfaces at h = 0.05-0.5 m fill the K nearest.
+  The K nearest stay, so no row of the plain selection is lost.
+* ``mover_headway`` T > 0: each cluster's h_k is lowered by T s_k, s_k the largest speed of its
+  points (grad h_k and dh_k/dt as before): the robot keeps T seconds of a mover's own motion
+  between them, so a mover that turns back toward a robot following it does not find the robot
+  at its margin. Static clusters (s_k = 0) keep their zero level; with ``split_speed`` > 0 a
+  mover's speed does not inflate the static obstacle beside it.
 """
 
 import numpy as np
@@ -157,16 +177,19 @@ def _evaluate(positions, points, table, starts, length_scale, zero_distance):
     return h, grad, dh_dt
 
 
-@njit('int64[::1](float64[:, ::1], float64)', cache=True)
-def cluster_labels(points, link_distance):
+@njit('int64[::1](float64[:, ::1], float64[:, ::1], float64, float64)', cache=True)
+def cluster_labels(points, velocities, link_distance, split_speed):
     """Label the connected components of the points, linked when nearer than ``link_distance``.
 
     Parameters
     ----------
-    points : ndarray, shape (N, 2)
-        Points [m].
+    points, velocities : ndarray, shape (N, 2)
+        Points [m] and their velocities [m/s].
     link_distance : float
         Linking distance [m].
+    split_speed : float
+        Points whose velocities differ by more than this are not linked [m/s]; ``inf``: the
+        velocities do not matter.
 
     Returns
     -------
@@ -177,6 +200,7 @@ def cluster_labels(points, link_distance):
     labels = np.full(count, -1, dtype=np.int64)
     stack = np.empty(count, dtype=np.int64)
     limit = link_distance * link_distance
+    speed_limit = split_speed * split_speed
     clusters = 0
     for seed in range(count):
         if labels[seed] >= 0:
@@ -191,7 +215,9 @@ def cluster_labels(points, link_distance):
                 if labels[j] < 0:
                     dx = points[i, 0] - points[j, 0]
                     dy = points[i, 1] - points[j, 1]
-                    if dx * dx + dy * dy < limit:
+                    dvx = velocities[i, 0] - velocities[j, 0]
+                    dvy = velocities[i, 1] - velocities[j, 1]
+                    if dx * dx + dy * dy < limit and dvx * dvx + dvy * dvy <= speed_limit:
                         labels[j] = clusters
                         stack[size] = j
                         size += 1
@@ -218,6 +244,16 @@ class DLGPCBFPlus(TabulatedFit):
     max_rows : int
         Constraint rows returned by :meth:`evaluate_rows`, >= 1 (default 1: one barrier over
         every point). Above 1, one barrier per obstacle cluster (module docstring).
+    split_speed : float
+        With ``max_rows`` > 1: points whose velocities differ by more than this are never one
+        cluster [m/s], >= 0; 0 (default): clusters by distance only (module docstring).
+    row_horizon : float
+        With ``max_rows`` > 1 and > 0 [s]: after the ``max_rows`` rows with the smallest h, up
+        to ``max_rows`` closing ones more, those with the smallest h + row_horizon dh/dt
+        (module docstring); 0 (default): only the smallest h.
+    mover_headway : float
+        T [s], >= 0: every cluster's h is lowered by T times the largest speed of its points;
+        0 (default): not (module docstring).
 
     Raises
     ------
@@ -226,11 +262,12 @@ class DLGPCBFPlus(TabulatedFit):
     """
 
     def __init__(self, length_scale=0.01, robot_radius=0.124, safety_margin=0.1, nugget=1e-6,
-                 max_rows=1):
+                 max_rows=1, split_speed=0.0, row_horizon=0.0, mover_headway=0.0):
         if not (np.isfinite(length_scale) and length_scale > 0):
             raise ValueError(f'length_scale must be positive and finite, got {length_scale}')
         for name, value in (('robot_radius', robot_radius), ('safety_margin', safety_margin),
-                            ('nugget', nugget)):
+                            ('nugget', nugget), ('split_speed', split_speed),
+                            ('row_horizon', row_horizon), ('mover_headway', mover_headway)):
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be >= 0 and finite, got {value}')
         if isinstance(max_rows, bool) or int(max_rows) != max_rows or max_rows < 1:
@@ -240,8 +277,12 @@ class DLGPCBFPlus(TabulatedFit):
         self.robot_radius = float(robot_radius)
         self.safety_margin = float(safety_margin)
         self.nugget = float(nugget)
+        self.split_speed = float(split_speed)
+        self.row_horizon = float(row_horizon)
+        self.mover_headway = float(mover_headway)
         self._reset(TABLE_COLUMNS)
         self._cluster_starts = np.zeros(1, dtype=np.int64)
+        self._cluster_headways = np.zeros(0)
 
     @property
     def zero_distance(self):
@@ -268,8 +309,10 @@ class DLGPCBFPlus(TabulatedFit):
             kept_points, table, used, factorised = _fit(points, velocities, self.length_scale,
                                                         self.nugget, MAX_NUGGET)
             self._cluster_starts = np.array([0, len(kept_points)], dtype=np.int64)
+            self._cluster_headways = self._headways(velocities, [0, len(velocities)])
             return kept_points, table, used, factorised
-        labels = cluster_labels(points, self.link_distance)
+        labels = cluster_labels(points, velocities, self.link_distance,
+                                self.split_speed if self.split_speed > 0 else np.inf)
         # Sorted by cluster, each cluster is a contiguous block of rows (no copies per cluster).
         order = np.argsort(labels, kind='stable')
         points, velocities = points[order], velocities[order]
@@ -286,18 +329,31 @@ class DLGPCBFPlus(TabulatedFit):
             starts.append(starts[-1] + len(cluster_points))
             used_nugget = max(used_nugget, used)
         self._cluster_starts = np.array(starts, dtype=np.int64)
+        self._cluster_headways = self._headways(velocities, bounds)
         return np.concatenate(kept), np.concatenate(tables), used_nugget, True
+
+    def _headways(self, velocities, bounds):
+        """mover_headway x the largest speed of each cluster's points, shape (C,) [m]."""
+        if self.mover_headway == 0 or len(velocities) == 0:
+            return np.zeros(len(bounds) - 1)
+        speeds = np.hypot(velocities[:, 0], velocities[:, 1])
+        return np.array([self.mover_headway * speeds[first:last].max()
+                         for first, last in zip(bounds[:-1], bounds[1:])])
 
     def fit(self, points, velocities=None):
         self._cluster_starts = np.zeros(1, dtype=np.int64)
+        self._cluster_headways = np.zeros(0)
         return super().fit(points, velocities)
 
     fit.__doc__ = TabulatedFit.fit.__doc__
 
     def _cluster_values(self, positions):
         """h, grad h and dh/dt of every cluster's barrier, shapes (C, M), (C, M, 2), (C, M)."""
-        return _evaluate(np.ascontiguousarray(positions), self._points, self._table,
-                         self._cluster_starts, self.length_scale, self.zero_distance)
+        h, grad, dh_dt = _evaluate(np.ascontiguousarray(positions), self._points, self._table,
+                                   self._cluster_starts, self.length_scale, self.zero_distance)
+        if self.mover_headway > 0:
+            h = h - self._cluster_headways[:, None]
+        return h, grad, dh_dt
 
     def _evaluate_rows(self, positions):
         if len(self._points) == 0:
@@ -313,11 +369,20 @@ class DLGPCBFPlus(TabulatedFit):
 
         ``position`` and the ValueError as :meth:`evaluate`. Returns a BarrierValue with ``h``
         (R,) [m], ``grad`` (R, 2) [-] and ``dh_dt`` (R,) [m/s], R = min(max_rows, clusters),
-        sorted by h; R = 0 and status ``NO_CONSTRAINT`` without data.
+        sorted by h; with ``row_horizon`` > 0 followed by up to ``max_rows`` closing clusters
+        sorted by h + row_horizon dh/dt. R = 0 and status ``NO_CONSTRAINT`` without data.
         """
         position = validate_position(position)[None, :]
         if len(self._points) == 0:
             return no_rows()
         h, grad, dh_dt = self._cluster_values(position)
-        order = np.argsort(h[:, 0], kind='stable')[:self.max_rows]
+        order = np.argsort(h[:, 0], kind='stable')
+        if self.row_horizon > 0:
+            rest = order[self.max_rows:]
+            closing = rest[dh_dt[rest, 0] < 0.0]
+            ahead = h[closing, 0] + self.row_horizon * dh_dt[closing, 0]
+            urgent = closing[np.argsort(ahead, kind='stable')[:self.max_rows]]
+            order = np.concatenate([order[:self.max_rows], urgent])
+        else:
+            order = order[:self.max_rows]
         return BarrierValue(h[order, 0], grad[order, 0], dh_dt[order, 0], BarrierStatus.OK)

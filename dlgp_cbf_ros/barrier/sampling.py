@@ -6,6 +6,9 @@ DLGP-CBF downsampling (the paper fits on about 30 points):
   voxel's points, mean of their velocities). Keeps the shape of every obstacle, bounds the point
   density and with it the conditioning of K.
 * :func:`nearest_to` - the ``max_points`` points nearest to the robot. Bounds N (and the cost).
+  With a ``horizon`` tau > 0 a point's distance is counted minus tau times its speed toward the
+  robot, so a mover closing in is kept while static surfaces nearer to the robot fill the cap
+  (in a crowd the 60 nearest cells can all lie within 0.9 m).
 * :func:`downsample` - the strategy the barrier node applies (voxel, then nearest, by default).
 
 GP-CBF selection as published: :func:`gp_cbf_samples` (returns within the sensing distance,
@@ -67,7 +70,7 @@ def voxel_downsample(points, velocities, voxel_size):
     return (summed_points / counts)[order], (summed_velocities / counts)[order]
 
 
-def nearest_to(points, velocities, position, max_points):
+def nearest_to(points, velocities, position, max_points, horizon=0.0):
     """Keep the ``max_points`` points nearest to ``position`` (ties: lower index first).
 
     Parameters
@@ -78,23 +81,34 @@ def nearest_to(points, velocities, position, max_points):
         Robot (or leading point) position [m].
     max_points : int
         Number of points kept, >= 1.
+    horizon : float
+        tau [s], >= 0: a point counts as nearer by tau times its speed toward ``position``
+        (a point moving away, or static, counts at its distance). 0 (default): by distance.
 
     Returns
     -------
     points, velocities : ndarray, shape (min(N, max_points), 2)
-        Sorted by distance to ``position``.
+        Sorted by that distance.
     """
     points, velocities = _validated_pair(points, velocities)
     position = validate_position(position)
     if max_points < 1:
         raise ValueError(f'max_points must be >= 1, got {max_points}')
-    distances = np.linalg.norm(points - position, axis=1)
+    if not (np.isfinite(horizon) and horizon >= 0):
+        raise ValueError(f'horizon must be >= 0 and finite, got {horizon}')
+    offsets = position - points
+    distances = np.linalg.norm(offsets, axis=1)
+    if horizon > 0:
+        # Speed toward the position; a point on it has no direction and counts at distance 0.
+        safe = np.where(distances > 0, distances, 1.0)
+        closing = np.einsum('ij,ij->i', velocities, offsets) / safe
+        distances = distances - horizon * np.maximum(closing, 0.0)
     order = np.argsort(distances, kind='stable')[:int(max_points)]
     return points[order], velocities[order]
 
 
 def downsample(points, velocities, position, strategy='voxel_nearest', voxel_size=0.2,
-               max_points=30):
+               max_points=30, horizon=0.0):
     """Apply one of :data:`STRATEGIES` (what the barrier node does before ``fit``).
 
     Parameters
@@ -110,6 +124,8 @@ def downsample(points, velocities, position, strategy='voxel_nearest', voxel_siz
         Voxel edge [m].
     max_points : int
         Cap on the number of points for the nearest strategies.
+    horizon : float
+        The nearest strategies' ``horizon`` [s] (:func:`nearest_to`).
 
     Returns
     -------
@@ -120,7 +136,7 @@ def downsample(points, velocities, position, strategy='voxel_nearest', voxel_siz
     if strategy in ('voxel', 'voxel_nearest'):
         points, velocities = voxel_downsample(points, velocities, voxel_size)
     if strategy in ('nearest', 'voxel_nearest'):
-        points, velocities = nearest_to(points, velocities, position, max_points)
+        points, velocities = nearest_to(points, velocities, position, max_points, horizon)
     return _validated_pair(points, velocities)
 
 

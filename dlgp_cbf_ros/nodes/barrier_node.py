@@ -72,6 +72,19 @@ PARAMETERS = (
               'K > 1 = one barrier per obstacle cluster (cells nearer than 2 (footprint_radius '
               '+ safety_margin) linked), the K with the smallest h published', 1,
               MAX_CONSTRAINT_ROWS),
+    ParamSpec('plus_split_speed', 0.0, 'DLGP-CBF+ rows per cluster: > 0: cells whose '
+              'velocities differ by more than this are never one cluster, so a mover beside a '
+              'static obstacle is a row of its own; 0: clusters by distance only', 0.0, 10.0,
+              unit='m/s'),
+    ParamSpec('approach_horizon', 0.0, 'tau: the nearest downsampling counts a cell nearer by '
+              'tau times its speed toward the robot, and DLGP-CBF+ publishes after the '
+              'plus_max_rows rows with the smallest h up to plus_max_rows closing ones with the '
+              'smallest h + tau dh/dt; 0: by distance, and only the smallest h '
+              '(docs/barrier.md, Rows for movers)', 0.0, 60.0, unit='s'),
+    ParamSpec('plus_mover_headway', 0.0, 'DLGP-CBF+: every cluster barrier is lowered by '
+              'this time times the largest speed of its cells, so the robot keeps that much of '
+              "a mover's own motion between them (static clusters unchanged); 0: off",
+              0.0, 60.0, unit='s'),
     ParamSpec('body_rows', False, 'DLGP-CBF+: also publish the rows of the barrier at the '
               'robot centre, written for the leading point velocity, so that the body disc and '
               'not only the disc around the leading point stays off the cells (docs/barrier.md)'),
@@ -146,14 +159,19 @@ class BarrierNode(ManagedNode):
         """Build the barrier and the interfaces."""
         self.barrier = make_barrier(params)
         sets = 1 + int(params.body_rows) + int(params.stop_rows)
-        if sets > 1:
-            if params.barrier != 'dlgp_cbf_plus':
-                raise ValueError('body_rows and stop_rows need barrier dlgp_cbf_plus (its h is '
-                                 f'in metres), got {params.barrier!r}')
-            if sets * params.plus_max_rows > MAX_CONSTRAINT_ROWS:
-                raise ValueError(f'body_rows and stop_rows make {sets} x {params.plus_max_rows} '
-                                 f'constraint rows, beyond {MAX_CONSTRAINT_ROWS}: plus_max_rows '
-                                 f'must be <= {MAX_CONSTRAINT_ROWS // sets}')
+        if sets > 1 and params.barrier != 'dlgp_cbf_plus':
+            raise ValueError('body_rows and stop_rows need barrier dlgp_cbf_plus (its h is '
+                             f'in metres), got {params.barrier!r}')
+        if params.barrier == 'dlgp_cbf_plus':
+            # approach_horizon adds up to plus_max_rows closing rows to each set.
+            doubled = params.approach_horizon > 0 and params.plus_max_rows > 1
+            per_set = params.plus_max_rows * (2 if doubled else 1)
+            if sets * per_set > MAX_CONSTRAINT_ROWS:
+                raise ValueError(
+                    f'{sets} row set(s) (leading point, body_rows, stop_rows) of up to {per_set} '
+                    f'rows{" (plus_max_rows doubled by approach_horizon)" if doubled else ""} '
+                    f'make more than {MAX_CONSTRAINT_ROWS} constraint rows: plus_max_rows must '
+                    f'be <= {MAX_CONSTRAINT_ROWS // (sets * (2 if doubled else 1))}')
         self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
                                                             STAGE_QOS)
         self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
@@ -274,7 +292,9 @@ class BarrierNode(ManagedNode):
         count = len(rows.h)
         fit = self.barrier.fit_status
         level = DiagnosticStatus.WARN if fit.degraded else DiagnosticStatus.OK
-        nearest = (float(rows.h[0]), float(rows.dh_dt[0])) if count else (math.inf, 0.0)
+        smallest = int(np.argmin(rows.h)) if count else None
+        nearest = ((float(rows.h[smallest]), float(rows.dh_dt[smallest])) if count
+                   else (math.inf, 0.0))
         self._report(level, f'{rows.status.value}; {count} row(s); {fit.message}',
                      {'h': nearest[0], 'dh_dt': nearest[1], 'rows': count,
                       'n_cells': len(points), 'n_fit': fit.n_points, 'n_used': fit.n_used,
