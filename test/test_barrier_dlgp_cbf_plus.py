@@ -216,6 +216,7 @@ def test_row_horizon_adds_a_closing_mover_after_the_nearest_rows():
     # nearest stay and the closing mover follows; the static third cylinder and the receding
     # one do not close in and are not added.
     assert len(rows_h.h) == 2 and len(rows_ahead.h) == 3
+    assert by_h.rows_per_point == 2 and ahead.rows_per_point == 4
     np.testing.assert_array_equal(rows_ahead.h[:2], rows_h.h)
     np.testing.assert_array_equal(rows_ahead.grad[:2], rows_h.grad)
     assert rows_ahead.dh_dt[2] == pytest.approx(-0.75, abs=5e-3)

@@ -300,6 +300,12 @@ class DLGPCBFPlus(TabulatedFit):
         return 2.0 * self.zero_distance
 
     @property
+    def rows_per_point(self):
+        """Most rows :meth:`evaluate_rows` returns: ``max_rows``, doubled by ``row_horizon``."""
+        doubled = self.row_horizon > 0 and self.max_rows > 1
+        return self.max_rows * (2 if doubled else 1)
+
+    @property
     def cluster_count(self):
         """Number of barriers of the last fit (1 with ``max_rows`` = 1 and data, 0 without)."""
         return len(self._cluster_starts) - 1

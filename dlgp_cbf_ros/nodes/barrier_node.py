@@ -163,15 +163,14 @@ class BarrierNode(ManagedNode):
             raise ValueError('body_rows and stop_rows need barrier dlgp_cbf_plus (its h is '
                              f'in metres), got {params.barrier!r}')
         if params.barrier == 'dlgp_cbf_plus':
-            # approach_horizon adds up to plus_max_rows closing rows to each set.
-            doubled = params.approach_horizon > 0 and params.plus_max_rows > 1
-            per_set = params.plus_max_rows * (2 if doubled else 1)
+            per_set = self.barrier.rows_per_point
             if sets * per_set > MAX_CONSTRAINT_ROWS:
+                factor = per_set // params.plus_max_rows
                 raise ValueError(
                     f'{sets} row set(s) (leading point, body_rows, stop_rows) of up to {per_set} '
-                    f'rows{" (plus_max_rows doubled by approach_horizon)" if doubled else ""} '
+                    f'rows{" (plus_max_rows doubled by approach_horizon)" if factor > 1 else ""} '
                     f'make more than {MAX_CONSTRAINT_ROWS} constraint rows: plus_max_rows must '
-                    f'be <= {MAX_CONSTRAINT_ROWS // (sets * (2 if doubled else 1))}')
+                    f'be <= {MAX_CONSTRAINT_ROWS // (sets * factor)}')
         self.constraint_pub = self.create_managed_publisher(PointCloud2, 'barrier/constraint',
                                                             STAGE_QOS)
         self.field_pub = (self.create_managed_publisher(OccupancyGrid, 'barrier/field', MAP_QOS)
