@@ -54,6 +54,9 @@ perception_node:
     # DLGP-CBF+ at-fault collisions 24 -> 17 of 325 worlds (static 10 -> 2); no measurable
     # change for the other methods (2026-12-24).
     memory_round_outlines: true
+    # ... and of the round parts of a static cluster that is not one circle (docs/perception.md,
+    # Round parts).
+    memory_round_parts: false
     # Report a hidden mover's whole lane, not only its prediction (docs/perception.md, Hidden
     # lanes).
     memory_hidden_lanes: false
@@ -74,5 +77,8 @@ perception_node:
     # A blind cell whose beams all read too close (-inf) is seen on its bearing: turns do not
     # add to its travel (docs/perception.md, Too-close bearings).
     memory_too_close_bearings: true
+    # A cell behind a too-close beam is kept as a blind one (docs/perception.md, Too-close
+    # shadows): DLGP-CBF+ at-fault collisions 6 -> 3 of 325 worlds (2026-12-24).
+    memory_too_close_shadows: true
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

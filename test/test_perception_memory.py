@@ -130,16 +130,26 @@ def test_blind_cell_is_forgotten_after_its_time_bound_with_trust_decaying():
     assert all(a >= b for a, b in zip(values[1:31], values[2:31]))
 
 
-def test_hidden_cell_outside_the_blind_zone_is_forgotten_after_the_static_timeout():
-    # The same cell with a 0.1 m minimum range is outside the blind zone: the 1 s bound applies.
-    params = MemoryParams(static_timeout=1.0, blind_timeout=3.0, max_travel=100.0)
-    memory, geometry, flat, no_evidence, _ = one_cell_memory(params, range_min=0.1)
+def hidden_cell_kept(params, scans, too_close_on_cell=False):
+    """Cells kept per scan of :func:`one_cell_memory`'s cell with a 0.1 m minimum range, seen
+    once and then hidden: no beam reads anything, or the beam on its bearing reads too close."""
+    memory, geometry, flat, ranges, _ = one_cell_memory(params, range_min=0.1)
+    if too_close_on_cell:
+        cell_bearing = math.atan2(*geometry.centres(flat)[0][::-1])
+        ranges[np.argmin(np.abs(beam_angles() - cell_bearing))] = -math.inf
     kept = []
-    for k in range(15):
-        free = FreeSpace(no_evidence, beam_angles(), (0.0, 0.0, 0.0), 0.1, RANGE_MAX)
+    for k in range(scans):
+        free = FreeSpace(ranges, beam_angles(), (0.0, 0.0, 0.0), 0.1, RANGE_MAX)
         update = memory.update(geometry, flat if k == 0 else flat[:0], flat[:0], free,
                                (0.0, 0.0, 0.0), k * PERIOD)
         kept.append(len(update.cells))
+    return kept
+
+
+def test_hidden_cell_outside_the_blind_zone_is_forgotten_after_the_static_timeout():
+    # The same cell with a 0.1 m minimum range is outside the blind zone: the 1 s bound applies.
+    params = MemoryParams(static_timeout=1.0, blind_timeout=3.0, max_travel=100.0)
+    kept = hidden_cell_kept(params, 15)
     assert kept[1:11] == [1] * 10 and kept[11:] == [0] * 4
 
 
@@ -197,14 +207,43 @@ def test_turns_do_not_age_a_blind_cell_whose_beams_all_read_too_close():
     # beam through the cell reads too close, so the obstacle is seen on the cell's bearing.
     params = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
     assert turn_beside_blind_cell(params, too_close_around_cell) == [1] * 200
-    # A beam through the cell that reads nothing (NaN) leaves the bearing unconfirmed, and so
-    # does the option off: the turns count as before and the cell is forgotten.
-    for without, scan in ((params, lambda bearing: too_close_around_cell(bearing, gap=0.0)),
+    # A beam through the cell that reads nothing (NaN) leaves the bearing unconfirmed (without
+    # too-close shadows, next test), and so does the option off: the turns count as before and
+    # the cell is forgotten.
+    alone = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0,
+                         too_close_shadows=False)
+    for without, scan in ((alone, lambda bearing: too_close_around_cell(bearing, gap=0.0)),
                           (MemoryParams(static_timeout=100.0, blind_timeout=100.0,
-                                        max_travel=1.0, too_close_bearings=False),
+                                        max_travel=1.0, too_close_bearings=False,
+                                        too_close_shadows=False),
                            too_close_around_cell)):
         kept = turn_beside_blind_cell(without, scan)
         assert kept[:10] == [1] * 10 and kept[-100:] == [0] * 100
+
+
+def test_turns_do_not_age_a_blind_cell_one_beam_of_which_reads_too_close():
+    # One beam through the cell reads nothing (NaN), the others too close: the cell is on the
+    # rim of what the blind zone hides. Too-close bearings alone forget it (above); with
+    # too-close shadows (the default) its turns do not count.
+    shadows = MemoryParams(static_timeout=100.0, blind_timeout=100.0, max_travel=1.0)
+    rim = lambda bearing: too_close_around_cell(bearing, gap=0.0)   # noqa: E731
+    assert turn_beside_blind_cell(shadows, rim) == [1] * 200
+    # A cell no beam of which reads too close is not in a shadow: the turns count.
+    nothing = lambda bearing: np.full(bearing.shape, math.nan)   # noqa: E731
+    kept = turn_beside_blind_cell(shadows, nothing)
+    assert kept[:10] == [1] * 10 and kept[-100:] == [0] * 100
+
+
+@pytest.mark.parametrize('shadows', [False, True])
+def test_hidden_cell_behind_a_too_close_beam_is_kept_as_a_blind_one(shadows):
+    # With a 0.1 m minimum range the cell (0.55 m) is outside the blind zone; a beam through it
+    # reads too close: something nearer than 0.1 m hides it. In its shadow it is a blind cell,
+    # kept to the 3 s blind bound; otherwise the 1 s static bound applies.
+    params = MemoryParams(static_timeout=1.0, blind_timeout=3.0, max_travel=100.0,
+                          too_close_shadows=shadows)
+    kept = hidden_cell_kept(params, 40, too_close_on_cell=True)
+    last = 30 if shadows else 10
+    assert kept[1:last + 1] == [1] * last and kept[last + 1:] == [0] * (39 - last)
 
 
 def test_the_path_still_ages_a_blind_cell_whose_beams_all_read_too_close():
@@ -521,6 +560,63 @@ def test_round_outlines_remember_the_side_of_a_post_the_scans_never_showed():
     distance = np.abs(np.hypot(*(memory.cell_points[near] - post.start).T) - post.radius)
     assert np.all(distance <= 0.04)
     assert not np.any(memory.cell_velocities[near])
+
+
+def test_round_parts_remember_the_unseen_side_of_a_post_clustered_with_another():
+    # A second post 0.3 m beyond the first (surfaces): DBSCAN's 0.5 m joins them into one
+    # cluster, which is no circle, so round outlines alone remember nothing on the unseen side
+    # (the scene of the test above). With round parts each post's arc is fitted on its own.
+    post = Circle((2.5, 0.55), 0.3)
+    beyond = Circle((2.5, 0.55 + 0.3 + 0.3 + 0.2), 0.2)
+    unseen_side = np.array(post.start) + 0.3 * np.array([math.cos(-math.pi / 3),
+                                                         math.sin(-math.pi / 3)])
+    scenes = approach([post, beyond], distance=2.9, duration=7.0)
+    plain = list(run(scenes))[-1][2].memory
+    parts = PerceptionParams(memory=MemoryParams(round_parts=True))
+    memory = list(run(scenes, parts))[-1][2].memory
+    assert len(cells_near(plain.cell_points, unseen_side, 0.08)) == 0
+    assert len(cells_near(memory.cell_points, unseen_side, 0.08)) >= 1
+    for obstacle in (post, beyond):
+        near = np.hypot(*(memory.cell_points - obstacle.start).T) <= obstacle.radius + 0.1
+        distance = np.abs(np.hypot(*(memory.cell_points[near] - obstacle.start).T)
+                          - obstacle.radius)
+        assert np.all(distance <= 0.04)
+
+
+def test_round_parts_fits_each_separate_arc_and_nothing_in_one_part():
+    # Two arcs of posts (radius 0.2 m, 0.4 m apart, 5 mm noise) seen from the origin: two
+    # circles, each on its post; the cells of one arc alone are one part, so no circle (the
+    # cluster's own measurement decides then); a short arc fixes no centre, so no circle.
+    from dlgp_cbf_ros.perception.measurement import round_parts, ShapeParams
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
+    rng = np.random.default_rng(1)
+    centres = [np.array([2.0, 0.0]), np.array([2.0, 0.8])]
+    points = []
+    for centre in centres:
+        facing = math.atan2(-centre[1], -centre[0])
+        angle = facing + rng.uniform(-1.0, 1.0, 40)
+        radius = 0.2 + rng.normal(0.0, 0.005, 40)
+        points.append(centre + radius[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1))
+    points = np.concatenate(points)
+
+    def parts(points):
+        rows, cols, _ = geometry.cell_of(points)
+        cells, endpoint_cells = np.unique(rows * geometry.width + cols, return_inverse=True)
+        return round_parts(cells, geometry.width, geometry.centres(cells),
+                           np.ones(len(cells), dtype=bool), points, endpoint_cells, np.zeros(2),
+                           ShapeParams())
+
+    found = parts(points)
+    assert len(found) == 2
+    for measurement, centre in zip(sorted(found, key=lambda m: m.ellipse.cy), centres):
+        assert np.hypot(measurement.ellipse.cx - centre[0],
+                        measurement.ellipse.cy - centre[1]) < 0.02
+        assert abs(measurement.rim_radius - 0.2) < 0.02
+    assert parts(points[:40]) == []
+    offsets = points[:40] - centres[0]
+    facing = np.abs(np.arctan2(offsets[:, 1], -offsets[:, 0])) < 0.25    # towards the origin
+    short = np.concatenate([points[:40][facing], points[40:]])
+    assert np.count_nonzero(facing) >= 6 and len(parts(short)) == 1
 
 
 def test_round_outline_cells_a_beam_passes_through_are_not_remembered():

@@ -289,9 +289,11 @@ def test_memory_update_gives_the_numpy_versions_records_and_cells(seed):
     # Obstacle points fixed in odom, seen from a wandering sensor with random scans: the
     # records and the output of every update, and the beams blocked, must match.
     rng = np.random.default_rng(seed)
-    # The numpy version predates too-close bearings (test_perception_memory.py tests them).
+    # The numpy version predates too-close bearings and shadows (test_perception_memory.py
+    # tests them).
     params = MemoryParams(static_timeout=0.6, blind_timeout=1.5, max_travel=2.0,
-                          background_age=0.3, too_close_bearings=False)
+                          background_age=0.3, too_close_bearings=False,
+                          too_close_shadows=False)
     compiled, reference = ObstacleMemory(params), NumpyMemory(params)
     obstacles = rng.uniform(-4.0, 4.0, (300, 2))
     pose = np.zeros(3)

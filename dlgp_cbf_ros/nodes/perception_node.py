@@ -141,6 +141,9 @@ PARAMETERS = (
               'measured as a circle, not only the cells seen (the side the robot passes is '
               'seen at a grazing angle, if at all), except cells a beam of the scan proves '
               'free'),
+    ParamSpec('memory_round_parts', False, 'with memory_round_outlines, a static cluster '
+              'that is not one circle (obstacles nearer each other than cluster_eps) gives the '
+              'outlines of those of its 8-connected parts that are circles'),
     ParamSpec('memory_hidden_lanes', False, 'a mover hidden in the blind zone may be anywhere '
               'on its line of travel within its speed x unseen time of where it was last '
               'measured, either way (it may stop or turn back), except where the scan refutes '
@@ -168,6 +171,11 @@ PARAMETERS = (
               'beam through which reads too close (-inf, REP-117) is seen on its bearing: the '
               "robot's turns do not add to its travel, only its path does (no effect with a "
               'driver that drops the returns inside its minimum range)'),
+    ParamSpec('memory_too_close_shadows', True, 'a remembered cell one beam through which '
+              'reads too close (-inf, REP-117) is in the shadow of something nearer than the '
+              'minimum range: it is kept as a blind cell (memory_blind_timeout, cleared only by '
+              "returns from beyond it) and the robot's turns do not add to its travel (no "
+              'effect with a driver that drops the returns inside its minimum range)'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -232,13 +240,15 @@ def pipeline_params(values):
                               background_age=values.memory_background_age,
                               blind_track_timeout=values.memory_blind_track_timeout,
                               round_outlines=values.memory_round_outlines,
+                              round_parts=values.memory_round_parts,
                               hidden_lanes=values.memory_hidden_lanes,
                               footprint_radius=values.footprint_radius,
                               hidden_skip_background=values.memory_hidden_skip_background,
                               unobserved_frontier=values.memory_unobserved_frontier,
                               blind_silhouettes=values.memory_blind_silhouettes,
                               cut_silhouettes=values.memory_cut_silhouettes,
-                              too_close_bearings=values.memory_too_close_bearings)
+                              too_close_bearings=values.memory_too_close_bearings,
+                              too_close_shadows=values.memory_too_close_shadows)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),

@@ -3,6 +3,7 @@
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from dlgp_cbf_ros.perception.circle_fit import fit_circle
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse, min_bounding_ellipse
@@ -100,3 +101,62 @@ def measure_cluster(cell_centres, endpoints, sensor_xy, params, occluded=False):
                 return Measurement(ellipse, True, occluded, circle.centre_covariance,
                                    circle.radius)
     return Measurement(min_bounding_ellipse(cell_centres, params.min_semi_axis), False, occluded)
+
+
+def round_parts(cells, width, cell_centres, background, endpoints, endpoint_cells, sensor_xy,
+                params):
+    """Circles of the separate static parts of a cluster that is not one circle.
+
+    DBSCAN joins obstacles whose cells come within its radius (0.5 m), so two posts 0.3 m apart
+    are one cluster, measured by its bounding ellipse, whose centre moves with the viewpoint.
+    Each 8-connected part of its cells (cells with no empty cell between them: one surface)
+    all cells of which are background (:mod:`~dlgp_cbf_ros.perception.segmentation`: held as
+    static for a while, so not a mover that is still reported static) is measured on its own;
+    the parts that pass :func:`measure_cluster`'s circle test, with a centre standard deviation
+    (largest axis of the fit's covariance) within ``circle_max_rms``, are returned. A part is a
+    shorter arc than the cluster, and the outline it gives is only as good as its centre: the
+    two ends of an arc whose middle is in the blind zone fit circles of the wrong radius.
+
+    Parameters
+    ----------
+    cells : numpy.ndarray, shape (N,), int64
+        Flat indices of the cluster's cells on a grid ``width`` cells wide (row-major).
+    width : int
+    cell_centres : numpy.ndarray, shape (N, 2)
+        Their centres [m].
+    background : numpy.ndarray, shape (N,), bool
+        Whether each cell is background.
+    endpoints : numpy.ndarray, shape (M, 2)
+        Raw scan endpoints in those cells [m].
+    endpoint_cells : numpy.ndarray, shape (M,), int
+        Index into ``cells`` of each endpoint's cell.
+    sensor_xy : numpy.ndarray, shape (2,)
+        LiDAR position [m].
+    params : ShapeParams
+
+    Returns
+    -------
+    list of Measurement
+        Round measurements of the parts; empty when the cluster is one part.
+    """
+    rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), int(width))
+    patch = np.zeros((rows.max() - rows.min() + 1, cols.max() - cols.min() + 1), dtype=bool)
+    patch[rows - rows.min(), cols - cols.min()] = True
+    labels, count = ndimage.label(patch, structure=np.ones((3, 3), dtype=bool))
+    if count < 2:
+        return []
+    part = labels[rows - rows.min(), cols - cols.min()]
+    found = []
+    for label in range(1, count + 1):
+        members = part == label
+        if not np.all(background[members]):
+            continue
+        in_part = members[endpoint_cells]
+        if np.count_nonzero(in_part) < params.circle_min_points:
+            continue
+        measurement = measure_cluster(cell_centres[members], endpoints[in_part], sensor_xy,
+                                      params)
+        if (measurement.round and np.sqrt(np.linalg.eigvalsh(measurement.centre_covariance)[-1])
+                <= params.circle_max_rms):
+            found.append(measurement)
+    return found

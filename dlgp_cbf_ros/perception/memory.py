@@ -35,7 +35,12 @@ which reads too close (-inf, REP-117: something is nearer than ``range_min`` on 
 seen on its bearing, so the scan's turn does not add to its travel (a heading error would have
 moved the cell off those beams); the path still does (the beams do not tell the range). A robot
 jammed beside an obstacle, swinging its heading back and forth, otherwise forgot it by turning
-alone. A
+alone. With ``too_close_shadows``, a cell one beam through which reads too close is in the
+blind zone's shadow (on the unseen side or the rim of an obstacle in the blind zone, or behind
+one): it is treated as a blind cell, and its turn does not count either. Otherwise a cylinder
+hidden behind another in the blind zone was forgotten after ``static_timeout``, and the far
+side of one the robot stood beside by turning, since a rim cell has beams through it that pass
+the obstacle. A
 cell is forgotten when its trust falls below 0, so the bounds are hard: no static cell outlives
 ``blind_timeout`` seconds or ``max_travel`` metres without confirmation, none outside the blind
 zone outlives ``static_timeout``. The memory spans the perception grid; cells leaving it are
@@ -165,6 +170,10 @@ class MemoryParams:
         Remember the whole outline of an obstacle measured as a circle in this scan and static
         for ``background_age``, not only its cells seen, except where a beam proves a cell free
         (module docstring).
+    round_parts : bool
+        With ``round_outlines``, a static cluster that is not one circle (DBSCAN joined
+        obstacles less than its radius apart) gives the outlines of those of its 8-connected
+        parts that are circles (:func:`~dlgp_cbf_ros.perception.measurement.round_parts`).
     hidden_lanes : bool
         A mover hidden in the blind zone (``blind_track_timeout``) may be anywhere on its lane,
         the line it was last measured moving along, within its speed times its unseen time of
@@ -192,6 +201,10 @@ class MemoryParams:
     too_close_bearings : bool
         A blind cell every beam through which reads too close (-inf) is seen on its bearing:
         the scan's turn does not add to its travel, only the path does (module docstring).
+    too_close_shadows : bool
+        A remembered cell one beam through which reads too close (-inf) is in the blind zone's
+        shadow: it is treated as a blind cell (``blind_timeout``, cleared only by returns from
+        beyond it) and the scan's turn does not add to its travel (module docstring).
     """
 
     static_timeout: float = 10.0
@@ -202,6 +215,7 @@ class MemoryParams:
     background_age: float = 1.0
     blind_track_timeout: float = 20.0
     round_outlines: bool = True
+    round_parts: bool = False
     hidden_lanes: bool = False
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
@@ -209,6 +223,7 @@ class MemoryParams:
     blind_silhouettes: bool = True
     cut_silhouettes: bool = True
     too_close_bearings: bool = True
+    too_close_shadows: bool = True
 
 
 def trust_value(trust):
@@ -394,20 +409,21 @@ def _proven(per_beam, x, y, radius, nearest, sensor_x, sensor_y, start, incremen
 
 
 @njit('boolean(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
-      ' boolean)', cache=True)
-def _too_close(ranges, x, y, radius, sensor_x, sensor_y, start, increment, wraps):
-    """Whether every beam through a valid disc (:func:`_beam_window`) reads too close (-inf).
+      ' boolean, boolean)', cache=True)
+def _too_close(ranges, x, y, radius, sensor_x, sensor_y, start, increment, wraps, any_beam):
+    """Whether the beams through a valid disc (:func:`_beam_window`) read too close (-inf).
 
-    ``ranges`` (K >= 2) are the scan's ranges counter-clockwise.
+    Every one of them, or with ``any_beam`` at least one. ``ranges`` (K >= 2) are the scan's
+    ranges counter-clockwise.
     """
     lo, hi, valid, _ = _beam_window(x, y, radius, sensor_x, sensor_y, start, increment,
                                     ranges.shape[0], wraps)
     if not valid:
         return False
     for beam in range(lo, hi + 1):
-        if ranges[beam % ranges.shape[0]] != -np.inf:
-            return False
-    return True
+        if (ranges[beam % ranges.shape[0]] == -np.inf) == any_beam:
+            return any_beam
+    return not any_beam
 
 
 @njit('void(float64[::1], float64, float64, float64, float64, float64, float64, float64,'
@@ -521,11 +537,12 @@ def _cell_centre(cell, resolution, origin_x, origin_y, width):
     types.float64, types.float64, types.float64, types.int64,
     types.float64[::1], types.float64[::1], types.float64, types.float64, types.float64,
     types.float64, types.boolean, types.float64, types.float64[::1], types.boolean,
-    RECORD_TYPE[::1], types.int64[::1], types.float64[:, ::1], types.float64[::1]), cache=True)
+    types.boolean, RECORD_TYPE[::1], types.int64[::1], types.float64[:, ::1],
+    types.float64[::1]), cache=True)
 def _update_records(records, seen_static, static_points, seen_cells, stamp, path, turn, bounds,
                     resolution, origin_x, origin_y, width, free, returned, sensor_x, sensor_y,
-                    start, increment, wraps, range_min, ranges, too_close_bearings, updated,
-                    kept_cells, kept_points, kept_trust):
+                    start, increment, wraps, range_min, ranges, too_close_bearings,
+                    too_close_shadows, updated, kept_cells, kept_points, kept_trust):
     """:meth:`ObstacleMemory.update` on the records, once they are on this scan's grid.
 
     ``bounds`` holds ``static_timeout``, ``blind_timeout``, ``max_travel``, ``background_age``;
@@ -587,11 +604,19 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
         size += 1
     # The evidence (none from a scan of fewer than two beams). A blind cell is cleared only if
     # every beam through it returned from beyond it; the beams through the blind cells left then
-    # prove nothing beyond them; any other cell is cleared once visible and free.
+    # prove nothing beyond them; any other cell is cleared once visible and free. With
+    # too_close_shadows a cell one beam through which reads too close is blind too: something
+    # nearer than range_min hides it, as the blind zone does, and it is on its bearing.
     evidence = count >= 2
     blind = rho[:unseen_count] - half < range_min
-    cleared = np.zeros(unseen_count, dtype=np.bool_)
     frame = (sensor_x, sensor_y, start, increment, wraps)
+    shadowed = np.zeros(unseen_count, dtype=np.bool_)
+    if too_close_shadows and evidence:
+        for index in range(unseen_count):
+            shadowed[index] = _too_close(ranges, centres[index, 0], centres[index, 1], half,
+                                         *frame, True)
+    blind |= shadowed
+    cleared = np.zeros(unseen_count, dtype=np.bool_)
     for index in range(unseen_count):
         if evidence and blind[index]:
             cleared[index] = _proven(returned, centres[index, 0], centres[index, 1], half,
@@ -604,13 +629,16 @@ def _update_records(records, seen_static, static_points, seen_cells, stamp, path
             cleared[index] = _proven(free, centres[index, 0], centres[index, 1], half,
                                      range_min, *frame)
     # The step's travel; a blind cell every beam of which reads too close is seen on its bearing
-    # (too_close_bearings), so the heading error a turn adds to its place is observed.
+    # (too_close_bearings), so the heading error a turn adds to its place is observed; so is a
+    # shadowed one.
     for index in range(unseen_count):
         record = updated[unseen[index]]
         if not travelled[index]:
             continue
-        if (too_close_bearings and evidence and blind[index]
-                and _too_close(ranges, centres[index, 0], centres[index, 1], half, *frame)):
+        if shadowed[index] or (
+                too_close_bearings and evidence and blind[index]
+                and _too_close(ranges, centres[index, 0], centres[index, 1], half, *frame,
+                               False)):
             record.travel += path
         else:
             record.travel += path + min(rho[index], range_min) * turn
@@ -734,8 +762,8 @@ class ObstacleMemory:
             self._bounds,
             float(geometry.resolution), float(geometry.origin_x), float(geometry.origin_y),
             int(geometry.width), free_space.free, free_space.returned, *free_space._frame(),
-            free_space.range_min, free_space.ranges, self.params.too_close_bearings, updated,
-            kept_cells, kept_points, kept_trust)
+            free_space.range_min, free_space.ranges, self.params.too_close_bearings,
+            self.params.too_close_shadows, updated, kept_cells, kept_points, kept_trust)
         self.records = updated[:stored]
         return MemoryCells(kept_cells[:kept], kept_points[:kept],
                            trust_value(kept_trust[:kept]), blind, cleared, forgotten)

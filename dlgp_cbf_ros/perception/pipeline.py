@@ -16,7 +16,8 @@ from scipy.optimize import linear_sum_assignment
 
 from dlgp_cbf_ros.perception.clustering import cluster_cells
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
-from dlgp_cbf_ros.perception.measurement import measure_cluster, Measurement, ShapeParams
+from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, round_parts,
+                                                 ShapeParams)
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
 from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
@@ -234,6 +235,7 @@ class PerceptionPipeline:
                                      blind_coast_time=self.params.memory.blind_track_timeout)
         self.tracker = Tracker(tracker_params)
         self.last_stamp = None
+        self._parts = {}        # track -> (stamp [s], round parts) of its last fit
 
     def process(self, ranges, angles, pose, stamp, range_min=0.0, range_max=math.inf):
         """Turn one scan into the grid, the velocity grid and the tracks.
@@ -314,6 +316,7 @@ class PerceptionPipeline:
         track_ids = np.full(len(occupancy.cells), -1, dtype=np.int32)
         tracks = []
         round_static = []       # circle measurements of confirmed static tracks
+        parts = {}              # this scan's self._parts
         for members, track, measurement in zip(clusters.members, assigned, measurements):
             if track is None or not track.confirmed(p.tracker.confirm_hits):
                 continue
@@ -321,12 +324,17 @@ class PerceptionPipeline:
             tracks.append(estimate)
             # Static for background_age, as a cell becomes background: a mover is reported
             # static until its velocity test has evidence, and its outline would stay behind.
-            if (self.memory is not None and p.memory.round_outlines and measurement.round
-                    and not track.moving
-                    and track.static_time >= p.memory.background_age - 1e-9):
-                round_static.append(measurement)
+            if self.memory is not None and p.memory.round_outlines and not track.moving:
+                if (measurement.round
+                        and track.static_time >= p.memory.background_age - 1e-9):
+                    round_static.append(measurement)
+                elif not measurement.round and p.memory.round_parts and groups is not None:
+                    round_static.extend(self._round_parts(geometry, occupancy, members,
+                                                          groups, point_cluster, endpoints,
+                                                          track, stamp, parts))
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
+        self._parts = parts
         memory, counts = None, (0, 0, 0)
         if self.memory is not None:
             sensor = sensor_pose(pose, p.scan_offset)
@@ -451,6 +459,31 @@ class PerceptionPipeline:
 
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
+
+    def _round_parts(self, geometry, occupancy, members, background, point_cluster,
+                     endpoints, track, stamp, parts):
+        """Round measurements of the background parts of one cluster (:func:`round_parts`).
+
+        A track's parts are fitted again only ``background_age`` after their last fit: they are
+        made of background, cells static at least that long, and a fit per part and scan was
+        about 1 ms per scan in a crowd. In between its outlines are stored from the last fit
+        (except where the scan proves a cell free). ``parts`` collects this scan's, by track.
+        """
+        last = self._parts.get(track)
+        if last is not None and stamp - last[0] < self.params.memory.background_age - 1e-9:
+            parts[track] = last
+            return last[1]
+        position = np.full(len(occupancy.cells), -1, dtype=np.int64)
+        position[members] = np.arange(len(members))
+        in_cluster = np.zeros(len(endpoints.points), dtype=bool)
+        inside = point_cluster >= 0
+        in_cluster[inside] = position[occupancy.point_cell[inside]] >= 0
+        found = round_parts(occupancy.cells[members], geometry.width, occupancy.centres[members],
+                            background[members], endpoints.points[in_cluster],
+                            position[occupancy.point_cell[in_cluster]], endpoints.sensor_xy,
+                            self.params.shape)
+        parts[track] = (stamp, found)
+        return found
 
     @staticmethod
     def _round_outlines(geometry, free_space, circles, seen):
