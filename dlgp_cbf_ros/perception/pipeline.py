@@ -317,7 +317,8 @@ class PerceptionPipeline:
         tracks = []
         round_static = []       # circle measurements of confirmed static tracks
         parts = {}              # this scan's self._parts
-        for members, track, measurement in zip(clusters.members, assigned, measurements):
+        for index, (members, track, measurement) in enumerate(
+                zip(clusters.members, assigned, measurements)):
             if track is None or not track.confirmed(p.tracker.confirm_hits):
                 continue
             estimate = self.tracker.estimate(track)
@@ -329,9 +330,9 @@ class PerceptionPipeline:
                         and track.static_time >= p.memory.background_age - 1e-9):
                     round_static.append(measurement)
                 elif not measurement.round and p.memory.round_parts and groups is not None:
-                    round_static.extend(self._round_parts(geometry, occupancy, members,
-                                                          groups, point_cluster, endpoints,
-                                                          track, stamp, parts))
+                    round_static.extend(self._round_parts(
+                        geometry, occupancy, members, groups, point_cluster == index,
+                        endpoints, track, stamp, parts))
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
         self._parts = parts
@@ -460,8 +461,8 @@ class PerceptionPipeline:
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
 
-    def _round_parts(self, geometry, occupancy, members, background, point_cluster,
-                     endpoints, track, stamp, parts):
+    def _round_parts(self, geometry, occupancy, members, background, in_cluster, endpoints,
+                     track, stamp, parts):
         """Round measurements of the background parts of one cluster (:func:`round_parts`).
 
         A track's parts are fitted again only ``background_age`` after their last fit: they are
@@ -473,11 +474,8 @@ class PerceptionPipeline:
         if last is not None and stamp - last[0] < self.params.memory.background_age - 1e-9:
             parts[track] = last
             return last[1]
-        position = np.full(len(occupancy.cells), -1, dtype=np.int64)
+        position = np.empty(len(occupancy.cells), dtype=np.int64)
         position[members] = np.arange(len(members))
-        in_cluster = np.zeros(len(endpoints.points), dtype=bool)
-        inside = point_cluster >= 0
-        in_cluster[inside] = position[occupancy.point_cell[inside]] >= 0
         found = round_parts(occupancy.cells[members], geometry.width, occupancy.centres[members],
                             background[members], endpoints.points[in_cluster],
                             position[occupancy.point_cell[in_cluster]], endpoints.sensor_xy,
