@@ -67,6 +67,9 @@ perception_node:
     # cells (docs/perception.md, Unobserved frontier): DLGP-CBF+ at-fault collisions 24 -> 14
     # of 325, static 10 -> 1, but success 276 -> 245 with the go-to-goal (it waits in front).
     memory_unobserved_frontier: false
+    # ... only inside the minimum range, where no scan can prove a cell free any more
+    # (docs/perception.md, Unobserved frontier).
+    memory_frontier_blind_only: false
     # Follow a hidden round mover by its silhouette of too-close beams (docs/perception.md,
     # Silhouettes): with DLGP-CBF+ at-fault collisions 17 -> 8 of 325 worlds (movers 15 -> 4),
     # success 279 -> 289 (2026-12-24).

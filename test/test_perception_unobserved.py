@@ -66,6 +66,27 @@ def test_frontier_is_the_unseen_side_beside_an_obstacle_seen_from_one_side(make_
     assert len(ObservedSpace().update(geometry, free, np.zeros(0, dtype=np.int64))) == 0
 
 
+def test_blind_zone_only_reports_the_frontier_the_lidar_can_no_longer_reach(make_sim):
+    post = {'name': 'post', 'shape': 'cylinder', 'radius': 0.3, 'position': [1.2, 0.0]}
+    geometry = robot_centred_geometry((0.0, 0.0), RESOLUTION, GRID_SIZE)
+    seen_from_afar = scan_free_space(make_sim, [post], range_min=0.1)
+    seen = seen_cells(seen_from_afar, geometry)
+    # Then 0.1 m nearer with the VLP-16's 0.9 m minimum range: its near rim is in the blind zone.
+    near = scan_free_space(make_sim, [post], pose=(0.1, 0.0, 0.0))
+    reported = {}
+    for blind_zone_only in (False, True):
+        space = ObservedSpace(blind_zone_only=blind_zone_only)
+        space.update(geometry, seen_from_afar, seen)
+        reported[blind_zone_only] = space.update(geometry, near, seen)
+    distance = np.hypot(*(geometry.centres(reported[False]) - near.sensor_xy).T)
+    blind_zone = near.range_min + RESOLUTION / math.sqrt(2.0)
+    assert np.any(distance > blind_zone) and np.any(distance <= blind_zone)
+    np.testing.assert_array_equal(reported[True], reported[False][distance <= blind_zone])
+    # From afar, with a 0.1 m minimum range, the frontier is all beyond the blind zone.
+    space = ObservedSpace(blind_zone_only=True)
+    assert len(space.update(geometry, seen_from_afar, seen)) == 0
+
+
 def test_observed_cells_stay_fixed_in_odom_when_the_grid_moves(make_sim):
     space = ObservedSpace()
     post = {'name': 'post', 'shape': 'cylinder', 'radius': 0.3, 'position': [1.2, 0.0]}

@@ -158,6 +158,10 @@ PARAMETERS = (
               '50), the cells within 1.5 m of the LiDAR that no scan has proven free and that '
               'border cells one has: the robot keeps its distance from space it never saw '
               'empty, such as the far side of an obstacle it drives around in the blind zone'),
+    ParamSpec('memory_frontier_blind_only', False, 'with memory_unobserved_frontier, report '
+              'only the frontier cells inside the minimum range (plus half a cell diagonal), '
+              'which no scan can prove free any more; beyond it the LiDAR still sees what is '
+              'there once a beam reaches it'),
     ParamSpec('memory_blind_silhouettes', True, 'a coasting mover last measured as a circle, '
               'its outline in the blind zone, is corrected by the run of too-close (-inf, '
               'REP-117) beams that fits its radius and prediction: it is followed while it '
@@ -245,6 +249,7 @@ def pipeline_params(values):
                               footprint_radius=values.footprint_radius,
                               hidden_skip_background=values.memory_hidden_skip_background,
                               unobserved_frontier=values.memory_unobserved_frontier,
+                              frontier_blind_only=values.memory_frontier_blind_only,
                               blind_silhouettes=values.memory_blind_silhouettes,
                               cut_silhouettes=values.memory_cut_silhouettes,
                               too_close_bearings=values.memory_too_close_bearings,

@@ -188,6 +188,9 @@ class MemoryParams:
     unobserved_frontier : bool
         Also report, as remembered cells, the cells near the sensor that no scan has proven
         free and that border cells one has (:mod:`~dlgp_cbf_ros.perception.unobserved`).
+    frontier_blind_only : bool
+        With ``unobserved_frontier``, report only the frontier cells in the blind zone, which
+        no scan can prove free any more.
     blind_silhouettes : bool
         A coasting mover last measured as a circle whose outline reaches into the blind zone
         is corrected by the silhouette of too-close (-inf) beams that fits its radius and
@@ -220,6 +223,7 @@ class MemoryParams:
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
     unobserved_frontier: bool = False
+    frontier_blind_only: bool = False
     blind_silhouettes: bool = True
     cut_silhouettes: bool = True
     too_close_bearings: bool = True

@@ -229,7 +229,8 @@ class PerceptionPipeline:
             self.memory = ObstacleMemory(self.params.memory)
             if self.params.memory.unobserved_frontier:
                 self.observed = ObservedSpace(
-                    footprint_radius=self.params.memory.footprint_radius)
+                    footprint_radius=self.params.memory.footprint_radius,
+                    blind_zone_only=self.params.memory.frontier_blind_only)
             tracker_params = replace(tracker_params, coast_time=self.params.memory.track_timeout,
                                      coast_max_std=self.params.memory.track_max_std,
                                      blind_coast_time=self.params.memory.blind_track_timeout)

@@ -41,9 +41,16 @@ class ObservedSpace:
         Frontier cells within this distance of the sensor are reported [m].
     footprint_radius : float
         Cells within this distance of the sensor count as observed at every scan [m].
+    blind_zone_only : bool
+        Report only the frontier cells in the blind zone as well (within the scan's
+        ``range_min`` plus half a cell diagonal): the sensor can still prove free, or see
+        occupied, what lies beyond its minimum range once a beam reaches it, but nothing it
+        cannot reach any more. Outside the blind zone such cells are the open edges of
+        shadows and the unseen sides the robot has not come near yet (module docstring).
     """
 
-    def __init__(self, observe_radius=2.5, report_radius=1.5, footprint_radius=0.124):
+    def __init__(self, observe_radius=2.5, report_radius=1.5, footprint_radius=0.124,
+                 blind_zone_only=False):
         if not 0.0 < report_radius <= observe_radius:
             raise ValueError(f'need 0 < report_radius <= observe_radius, got {report_radius}, '
                              f'{observe_radius}')
@@ -52,6 +59,7 @@ class ObservedSpace:
         self.observe_radius = float(observe_radius)
         self.report_radius = float(report_radius)
         self.footprint_radius = float(footprint_radius)
+        self.blind_zone_only = bool(blind_zone_only)
         self.geometry = None
         self.observed = None    # bool (height, width) on self.geometry
 
@@ -82,11 +90,15 @@ class ObservedSpace:
         Returns
         -------
         numpy.ndarray, shape (N,), int64
-            Sorted flat indices of unobserved cells within ``report_radius`` of the sensor with
-            an observed 4-neighbour and an ``occupied`` 8-neighbour.
+            Sorted flat indices of unobserved cells within ``report_radius`` of the sensor
+            (and in the blind zone with ``blind_zone_only``) with an observed 4-neighbour and an
+            ``occupied`` 8-neighbour.
         """
         resolution = geometry.resolution
         half = resolution / math.sqrt(2.0)
+        report_radius = self.report_radius
+        if self.blind_zone_only:
+            report_radius = min(report_radius, free_space.range_min + half)
         followed = self._follow(geometry)
         sensor = free_space.sensor_xy
         # The window of cells around the sensor that can be tested, as (rows, cols) slices.
@@ -125,5 +137,5 @@ class ObservedSpace:
         beside_solid = ndimage.binary_dilation(solid, EIGHT_CONNECTED)
         frontier_rows, frontier_cols = np.nonzero(~window & ~solid & beside_observed
                                                   & beside_solid
-                                                  & (distance <= self.report_radius))
+                                                  & (distance <= report_radius))
         return np.sort((frontier_rows + row0) * geometry.width + (frontier_cols + col0))
