@@ -14,7 +14,8 @@ as remembered static cells.
 Nothing can prove the blind zone free at the first scan, and the robot stands there: that disc
 (``range_min`` plus half a cell diagonal) counts as observed, and so does the robot's footprint
 at every scan. Observed cells are never forgotten while they are on the grid (what moves into
-them is tracked); cells leaving the grid are.
+them is tracked); cells leaving the grid are. With ``blind_zone_only`` only the frontier inside
+the minimum range is reported (measured: docs/perception.md, "Unobserved frontier").
 """
 
 import math
@@ -42,11 +43,10 @@ class ObservedSpace:
     footprint_radius : float
         Cells within this distance of the sensor count as observed at every scan [m].
     blind_zone_only : bool
-        Report only the frontier cells in the blind zone as well (within the scan's
-        ``range_min`` plus half a cell diagonal): the sensor can still prove free, or see
-        occupied, what lies beyond its minimum range once a beam reaches it, but nothing it
-        cannot reach any more. Outside the blind zone such cells are the open edges of
-        shadows and the unseen sides the robot has not come near yet (module docstring).
+        Report only the frontier cells that are also in the blind zone (within the scan's
+        ``range_min`` plus half a cell diagonal). Beyond its minimum range the sensor still
+        proves a cell free, or sees it occupied, once a beam reaches it; inside, it never
+        will.
     """
 
     def __init__(self, observe_radius=2.5, report_radius=1.5, footprint_radius=0.124,
