@@ -332,7 +332,7 @@ class PerceptionPipeline:
                     round_static.append(measurement)
                 elif not measurement.round and p.memory.round_parts and groups is not None:
                     round_static.extend(self._round_parts(
-                        geometry, occupancy, members, groups, point_cluster == index,
+                        geometry, occupancy, members, groups, point_cluster, index,
                         endpoints, track, stamp, parts))
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
@@ -462,9 +462,9 @@ class PerceptionPipeline:
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
 
-    def _round_parts(self, geometry, occupancy, members, background, in_cluster, endpoints,
-                     track, stamp, parts):
-        """Round measurements of the background parts of one cluster (:func:`round_parts`).
+    def _round_parts(self, geometry, occupancy, members, background, point_cluster, index,
+                     endpoints, track, stamp, parts):
+        """Round measurements of the background parts of cluster ``index`` (:func:`round_parts`).
 
         A track's parts are fitted again only ``background_age`` after their last fit: they are
         made of background, cells static at least that long, and a fit per part and scan was
@@ -475,6 +475,7 @@ class PerceptionPipeline:
         if last is not None and stamp - last[0] < self.params.memory.background_age - 1e-9:
             parts[track] = last
             return last[1]
+        in_cluster = point_cluster == index
         position = np.empty(len(occupancy.cells), dtype=np.int64)
         position[members] = np.arange(len(members))
         found = round_parts(occupancy.cells[members], geometry.width, occupancy.centres[members],
