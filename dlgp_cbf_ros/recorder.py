@@ -75,9 +75,11 @@ class EpisodeRecorder(Node):
         self.create_subscription(DiagnosticStatus, 'sim/episode', self._on_episode, LATCHED_QOS)
         self.create_subscription(DiagnosticStatus, 'controller/status', self._on_status,
                                  RELIABLE_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_SUB_QOS)
+        # Odometry and commands only time the step: taken serialized (raw), without the
+        # conversion into Python messages (about 0.1 ms for an Odometry on this machine).
+        self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_SUB_QOS, raw=True)
         self.create_subscription(TwistStamped if stamped_cmd else Twist, 'cmd_vel',
-                                 self._on_command, RELIABLE_QOS)
+                                 self._on_command, RELIABLE_QOS, raw=True)
 
     @property
     def episode_wall_time(self):

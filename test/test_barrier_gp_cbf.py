@@ -1,5 +1,6 @@
 """GP-CBF baseline: published mean, gradient, saturation, motion bound; sample selection."""
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
@@ -88,6 +89,24 @@ def test_voxel_downsample_averages_points_and_velocities_per_voxel():
     kept, kept_velocities = voxel_downsample(points, velocities, 0.2)
     np.testing.assert_allclose(kept, [[0.05, 0.05], [0.51, 0.01]])
     np.testing.assert_allclose(kept_velocities, [[0.5, 0.5], [2.0, 2.0]])
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), count=st.integers(1, 300))
+def test_voxel_means_are_sequential_sums_in_order_of_first_appearance(seed, count):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-3.0, 3.0, (count, 2))
+    velocities = rng.normal(size=(count, 2))
+    sums = {}
+    for point, velocity in zip(points, velocities):
+        key = tuple(np.floor(point / 0.2).astype(np.int64))
+        total = sums.setdefault(key, [np.zeros(2), np.zeros(2), 0])
+        total[0] += point
+        total[1] += velocity
+        total[2] += 1
+    kept, kept_velocities = voxel_downsample(points, velocities, 0.2)
+    np.testing.assert_array_equal(kept, [p / n for p, _, n in sums.values()])
+    np.testing.assert_array_equal(kept_velocities, [v / n for _, v, n in sums.values()])
 
 
 def test_nearest_to_keeps_the_closest_points_with_their_velocities():

@@ -18,11 +18,16 @@ Every function takes and returns ``points`` (N, 2) [m] and ``velocities`` (N, 2)
 world frame, row-aligned.
 """
 
+import math
+
 import numpy as np
+from numba import njit, types
+from numba.typed import Dict
 
 from dlgp_cbf_ros.barrier.base import validate_points, validate_position
 
 STRATEGIES = ('voxel_nearest', 'voxel', 'nearest', 'none')
+VOXEL_KEY = types.UniTuple(types.int64, 2)   # (column, row) of a voxel
 
 
 def _validated_pair(points, velocities):
@@ -58,16 +63,32 @@ def voxel_downsample(points, velocities, voxel_size):
         raise ValueError(f'voxel_size must be positive, got {voxel_size}')
     if len(points) == 0:
         return points, velocities
-    keys = np.floor(points / voxel_size).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    counts = np.bincount(inverse).astype(float)[:, None]
-    summed_points = np.zeros((len(first), 2))
-    summed_velocities = np.zeros((len(first), 2))
-    np.add.at(summed_points, inverse, points)
-    np.add.at(summed_velocities, inverse, velocities)
-    order = np.argsort(first)
-    return (summed_points / counts)[order], (summed_velocities / counts)[order]
+    return _voxel_means(points, velocities, float(voxel_size))
+
+
+@njit('UniTuple(float64[:, ::1], 2)(float64[:, ::1], float64[:, ::1], float64)', cache=True)
+def _voxel_means(points, velocities, voxel_size):
+    """Kernel of :func:`voxel_downsample`: sums in point order, voxels by first appearance."""
+    voxel_of = Dict.empty(key_type=VOXEL_KEY, value_type=types.int64)
+    voxels = np.empty(points.shape[0], dtype=np.int64)
+    for i in range(points.shape[0]):
+        key = (np.int64(math.floor(points[i, 0] / voxel_size)),
+               np.int64(math.floor(points[i, 1] / voxel_size)))
+        if key not in voxel_of:
+            voxel_of[key] = len(voxel_of)
+        voxels[i] = voxel_of[key]
+    count = len(voxel_of)
+    summed_points = np.zeros((count, 2))
+    summed_velocities = np.zeros((count, 2))
+    members = np.zeros(count)
+    for i in range(points.shape[0]):
+        summed_points[voxels[i]] += points[i]
+        summed_velocities[voxels[i]] += velocities[i]
+        members[voxels[i]] += 1.0
+    for voxel in range(count):
+        summed_points[voxel] /= members[voxel]
+        summed_velocities[voxel] /= members[voxel]
+    return summed_points, summed_velocities
 
 
 def nearest_to(points, velocities, position, max_points, horizon=0.0):

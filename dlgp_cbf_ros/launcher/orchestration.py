@@ -76,9 +76,14 @@ def spin_for(executor, seconds):
 
 def make_recorder(context, args, files):
     """Create the node that records the episode (see :class:`EpisodeRecorder`)."""
+    from rclpy.parameter import Parameter
     from dlgp_cbf_ros.recorder import EpisodeRecorder
+    # Wall-clock node (it times the episode with time.monotonic): with sim time it would take
+    # every /clock message for nothing.
     return EpisodeRecorder(context=context, method=args.method, progress=not args.quiet,
-                           stamped_cmd=command_types_stamped(files)[0])
+                           stamped_cmd=command_types_stamped(files)[0],
+                           parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL,
+                                                          False)])
 
 
 @contextmanager

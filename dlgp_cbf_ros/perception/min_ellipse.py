@@ -183,6 +183,18 @@ def _todd_yildirim_steps(gram, weights, tolerance, max_iterations):
     return max_iterations
 
 
+def _unique_rows(points):
+    """``np.unique(points, axis=0)`` of finite (N, 2) points, without its structured sort.
+
+    The distinct rows in lexicographic order (x, then y), as ``np.unique`` returns them.
+    """
+    ordered = points[np.lexsort((points[:, 1], points[:, 0]))]
+    distinct = np.empty(len(ordered), dtype=bool)
+    distinct[0] = True
+    np.any(ordered[1:] != ordered[:-1], axis=1, out=distinct[1:])
+    return ordered[distinct]
+
+
 def min_bounding_ellipse(points, min_semi_axis=0.05, tolerance=1e-4, max_iterations=1000):
     """Return the (near-)minimum-area ellipse containing every point.
 
@@ -215,7 +227,7 @@ def min_bounding_ellipse(points, min_semi_axis=0.05, tolerance=1e-4, max_iterati
         raise ValueError('points must be finite')
     if not min_semi_axis > 0.0:
         raise ValueError(f'min_semi_axis must be positive, got {min_semi_axis}')
-    unique = np.unique(points, axis=0)
+    unique = _unique_rows(points)
     if len(unique) < 3:
         return _segment_ellipse(unique, min_semi_axis)
     try:

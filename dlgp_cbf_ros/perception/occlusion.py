@@ -13,7 +13,10 @@ blind zone, of its far side only, turned the centre's shift into a velocity erro
 robot while the mover passed beside it.
 """
 
+import math
+
 import numpy as np
+from numba import njit
 
 
 def is_occluded(ranges, cluster_beams, margin, range_min=0.0):
@@ -35,16 +38,28 @@ def is_occluded(ranges, cluster_beams, margin, range_min=0.0):
     range_min : float
         The scan's minimum range [m].
     """
-    if np.min(ranges[cluster_beams]) < range_min + margin:
+    return _occluded(np.ascontiguousarray(ranges, dtype=float),
+                     np.ascontiguousarray(cluster_beams, dtype=np.int64), float(margin),
+                     float(range_min))
+
+
+@njit('boolean(float64[::1], int64[::1], float64, float64)', cache=True)
+def _occluded(ranges, cluster_beams, margin, range_min):
+    """Kernel of :func:`is_occluded`."""
+    nearest = np.min(ranges[cluster_beams])      # NaN if any is NaN: then not "near"
+    if nearest < range_min + margin:
         return True
-    count = len(ranges)
+    count = ranges.shape[0]
     beams = np.sort(cluster_beams)
     # Angular ends: the beams bordering the largest gap, wrapping around the full turn.
-    gaps = np.diff(np.r_[beams, beams[0] + count])
-    widest = int(np.argmax(gaps))
-    first, last = beams[(widest + 1) % len(beams)], beams[widest]
+    widest, widest_gap = 0, -1
+    for index in range(beams.shape[0]):
+        following = beams[index + 1] if index + 1 < beams.shape[0] else beams[0] + count
+        if following - beams[index] > widest_gap:
+            widest, widest_gap = index, following - beams[index]
+    first, last = beams[(widest + 1) % beams.shape[0]], beams[widest]
     for end, neighbour in ((first, (first - 1) % count), (last, (last + 1) % count)):
-        if np.isneginf(ranges[neighbour]) or (np.isfinite(ranges[neighbour])
-                                              and ranges[neighbour] < ranges[end] - margin):
+        if ranges[neighbour] == -np.inf or (math.isfinite(ranges[neighbour])
+                                            and ranges[neighbour] < ranges[end] - margin):
             return True
     return False

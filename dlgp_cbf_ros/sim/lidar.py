@@ -5,15 +5,16 @@ azimuth ``angle_min + j * angle_increment`` in ``base_scan`` (counter-clockwise,
 columns cover the full circle. The caster intersects every ray exactly with the primitive shapes
 the worlds use (vertical cylinders and boxes on the floor, and the floor plane). It only visits
 the columns an obstacle's bounding circle can occupy, and splits each intersection into a
-horizontal part per column and a vertical part per ring, which is what makes a full VLP-16 scan
-cost about a millisecond. pybullet's ``rayTestBatch`` is kept as the reference
-(``dlgp_cbf_ros.sim.bullet``); a test holds the two in agreement.
+horizontal part per column and a vertical part per ring; compiled (numba, no fastmath), a full
+VLP-16 scan of the paper world costs about 0.2 ms. pybullet's ``rayTestBatch`` is kept as the
+reference (``dlgp_cbf_ros.sim.bullet``); a test holds the two in agreement.
 """
 
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 # VLP-16 ring elevations: -15 to +15 deg in 2 deg steps (no ring at 0).
 VLP16_ELEVATIONS_DEG = tuple(range(-15, 16, 2))
@@ -154,104 +155,128 @@ def cast_rays(model, origin, yaw, snapshot):
     origin = np.asarray(origin, dtype=float)
     if origin.shape != (3,) or not np.all(np.isfinite(origin)) or not math.isfinite(yaw):
         raise ValueError(f'sensor pose must be finite with origin shape (3,), got {origin}, {yaw}')
-    tan_el = np.tan(model.elevations)
-    cos_el = np.cos(model.elevations)
-    # Work with s = horizontal distance travelled; the ray reaches height z0 + s tan(e).
-    horizontal = np.full((len(model.elevations), model.columns), np.inf)
-    descending = tan_el < 0.0
-    horizontal[descending] = (origin[2] / -tan_el[descending])[:, None]
-    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
-    offsets = snapshot.centers - origin[:2]
-    local_centers = np.stack([cos_yaw * offsets[:, 0] + sin_yaw * offsets[:, 1],
-                              -sin_yaw * offsets[:, 0] + cos_yaw * offsets[:, 1]], axis=1)
-    radii = snapshot.bounding_radii
     azimuths = model.azimuths
-    height_intervals = {}   # per obstacle height: scenes repeat a few heights many times
-    for index in range(len(local_centers)):
-        columns = _columns_in_view(model, local_centers[index], radii[index])
-        if columns is None:
-            continue
-        directions = np.stack([np.cos(azimuths[columns]), np.sin(azimuths[columns])], axis=1)
-        if snapshot.is_box[index]:
-            enter, leave = _box_interval(directions, local_centers[index],
-                                         snapshot.yaws[index] - yaw, snapshot.half_extents[index])
-        else:
-            enter, leave = _circle_interval(directions, local_centers[index],
-                                            snapshot.half_extents[index, 0])
-        height = float(snapshot.heights[index])
-        if height not in height_intervals:
-            height_intervals[height] = _height_interval(tan_el, origin[2], height)
-        low, high = height_intervals[height]
-        start = np.maximum(np.maximum(enter[None, :], low[:, None]), 0.0)
-        hit = start <= np.minimum(leave[None, :], high[:, None])
-        block = horizontal[:, columns]
-        horizontal[:, columns] = np.where(hit, np.minimum(block, start), block)
-    distances = horizontal / cos_el[:, None]
-    distances[distances > model.range_max] = np.inf
-    return distances
+    return _cast(np.tan(model.elevations), np.cos(model.elevations), np.cos(azimuths),
+                 np.sin(azimuths), model.angle_min, model.angle_increment, model.range_max,
+                 origin, float(yaw), np.ascontiguousarray(snapshot.centers, dtype=float),
+                 np.ascontiguousarray(snapshot.bounding_radii, dtype=float),
+                 np.ascontiguousarray(snapshot.is_box, dtype=np.bool_),
+                 np.ascontiguousarray(snapshot.yaws, dtype=float),
+                 np.ascontiguousarray(snapshot.half_extents, dtype=float),
+                 np.ascontiguousarray(snapshot.heights, dtype=float))
 
 
-def _columns_in_view(model, center, radius):
-    """Return the columns whose rays can meet a bounding circle (None if none can)."""
-    distance = math.hypot(center[0], center[1])
-    if distance - radius > model.range_max:
-        return None
-    if distance <= radius:
-        return np.arange(model.columns)
-    half_width = math.asin(radius / distance)
-    bearing = math.atan2(center[1], center[0])
-    first = math.floor((bearing - half_width - model.angle_min) / model.angle_increment)
-    last = math.ceil((bearing + half_width - model.angle_min) / model.angle_increment)
-    count = min(last - first + 1, model.columns)
-    return (first + np.arange(count)) % model.columns
+@njit('UniTuple(float64, 2)(float64, float64, float64, float64, float64)', cache=True)
+def _circle_interval(direction_x, direction_y, center_x, center_y, radius):
+    """Entry / exit horizontal distances of a ray from the origin through a circle [m]."""
+    along = direction_x * center_x + direction_y * center_y
+    discriminant = along * along - (center_x * center_x + center_y * center_y - radius * radius)
+    if discriminant < 0.0:
+        return np.inf, -np.inf
+    root = math.sqrt(discriminant)
+    return along - root, along + root
 
 
-def _circle_interval(directions, center, radius):
-    """Entry / exit horizontal distances of rays from the origin through a circle, (C,) each."""
-    along = directions @ center
-    discriminant = along ** 2 - (center @ center - radius ** 2)
-    root = np.sqrt(np.maximum(discriminant, 0.0))
-    enter = np.where(discriminant >= 0.0, along - root, np.inf)
-    return enter, np.where(discriminant >= 0.0, along + root, -np.inf)
-
-
-def _box_interval(directions, center, yaw, half_extents):
-    """Entry / exit horizontal distances of rays from the origin through a rotated rectangle."""
+@njit('UniTuple(float64, 2)(float64, float64, float64, float64, float64, float64, float64)',
+      cache=True)
+def _box_interval(direction_x, direction_y, center_x, center_y, yaw, half_length, half_width):
+    """Entry / exit horizontal distances of a ray from the origin through a rotated rectangle."""
     cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
-    rotation = np.array([[cos_yaw, sin_yaw], [-sin_yaw, cos_yaw]])
-    start = rotation @ -center
-    local = directions @ rotation.T
-    enter = np.full(len(directions), -np.inf)
-    leave = np.full(len(directions), np.inf)
+    # The ray in the box frame: start (origin) and direction.
+    starts = (-cos_yaw * center_x - sin_yaw * center_y, sin_yaw * center_x - cos_yaw * center_y)
+    components = (cos_yaw * direction_x + sin_yaw * direction_y,
+                  -sin_yaw * direction_x + cos_yaw * direction_y)
+    halves = (half_length, half_width)
+    enter, leave = -np.inf, np.inf
     for axis in range(2):
-        component = local[:, axis]
-        parallel = component == 0.0
-        with np.errstate(divide='ignore', invalid='ignore'):
-            first = (-half_extents[axis] - start[axis]) / component
-            second = (half_extents[axis] - start[axis]) / component
-        outside = abs(start[axis]) > half_extents[axis]
-        # A ray parallel to a slab is inside it everywhere or nowhere.
-        near = np.where(parallel, np.inf if outside else -np.inf, np.minimum(first, second))
-        far = np.where(parallel, -np.inf if outside else np.inf, np.maximum(first, second))
-        enter = np.maximum(enter, near)
-        leave = np.minimum(leave, far)
+        start, component, half = starts[axis], components[axis], halves[axis]
+        outside = abs(start) > half
+        if component == 0.0:
+            # A ray parallel to a slab is inside it everywhere or nowhere.
+            near, far = (np.inf, -np.inf) if outside else (-np.inf, np.inf)
+        else:
+            first = (-half - start) / component
+            second = (half - start) / component
+            near, far = min(first, second), max(first, second)
+        enter = max(enter, near)
+        leave = min(leave, far)
     return enter, leave
 
 
-def _height_interval(tan_el, sensor_height, obstacle_height):
-    """Horizontal distances over which each ring is within [0, obstacle_height], (R,) each."""
-    low = np.full(len(tan_el), -np.inf)
-    high = np.full(len(tan_el), np.inf)
-    level = tan_el == 0.0
+@njit('void(float64[::1], float64, float64, float64[::1], float64[::1])', cache=True)
+def _height_interval(tan_el, sensor_height, obstacle_height, low, high):
+    """Per ring, the horizontal distances [low, high] over which it is within [0, height]."""
     inside = 0.0 <= sensor_height <= obstacle_height
-    low[level] = -np.inf if inside else np.inf
-    with np.errstate(divide='ignore'):
-        to_top = (obstacle_height - sensor_height) / tan_el
-        to_floor = -sensor_height / tan_el
-    sloped = ~level
-    low[sloped] = np.minimum(to_top, to_floor)[sloped]
-    high[sloped] = np.maximum(to_top, to_floor)[sloped]
-    return low, high
+    for ring in range(tan_el.shape[0]):
+        if tan_el[ring] == 0.0:
+            low[ring] = -np.inf if inside else np.inf
+            high[ring] = np.inf
+        else:
+            to_top = (obstacle_height - sensor_height) / tan_el[ring]
+            to_floor = -sensor_height / tan_el[ring]
+            low[ring] = min(to_top, to_floor)
+            high[ring] = max(to_top, to_floor)
+
+
+@njit('float64[:, ::1](float64[::1], float64[::1], float64[::1], float64[::1], float64, float64,'
+      ' float64, float64[::1], float64, float64[:, ::1], float64[::1], boolean[::1],'
+      ' float64[::1], float64[:, ::1], float64[::1])', cache=True)
+def _cast(tan_el, cos_el, cos_az, sin_az, angle_min, angle_increment, range_max, origin, yaw,
+          centers, radii, is_box, yaws, half_extents, heights):
+    """Kernel of :func:`cast_rays` (R rings with tan / cos of their elevation, C columns).
+
+    An obstacle visits only the columns its bounding circle can occupy; per column the ray's
+    horizontal entry and exit distances [m] are found once and then met with each ring's
+    height interval (the horizontal distances over which the ring is between the floor and
+    the obstacle's top), so a scan costs O(rings x columns in view) per obstacle.
+    """
+    rings = tan_el.shape[0]
+    columns = cos_az.shape[0]
+    # Work with s = horizontal distance travelled; the ray reaches height z0 + s tan(e).
+    horizontal = np.full((rings, columns), np.inf)
+    for ring in range(rings):
+        if tan_el[ring] < 0.0:
+            horizontal[ring, :] = origin[2] / -tan_el[ring]
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+    low = np.empty(rings)
+    high = np.empty(rings)
+    for index in range(centers.shape[0]):
+        offset_x = centers[index, 0] - origin[0]
+        offset_y = centers[index, 1] - origin[1]
+        center_x = cos_yaw * offset_x + sin_yaw * offset_y
+        center_y = -sin_yaw * offset_x + cos_yaw * offset_y
+        distance = math.hypot(center_x, center_y)
+        radius = radii[index]
+        if distance - radius > range_max:
+            continue
+        if distance <= radius:
+            first, count = 0, columns
+        else:
+            half_width = math.asin(radius / distance)
+            bearing = math.atan2(center_y, center_x)
+            first = math.floor((bearing - half_width - angle_min) / angle_increment)
+            last = math.ceil((bearing + half_width - angle_min) / angle_increment)
+            count = min(last - first + 1, columns)
+        _height_interval(tan_el, origin[2], heights[index], low, high)
+        for step in range(count):
+            column = (first + step) % columns
+            if is_box[index]:
+                enter, leave = _box_interval(cos_az[column], sin_az[column], center_x, center_y,
+                                             yaws[index] - yaw, half_extents[index, 0],
+                                             half_extents[index, 1])
+            else:
+                enter, leave = _circle_interval(cos_az[column], sin_az[column], center_x,
+                                                center_y, half_extents[index, 0])
+            for ring in range(rings):
+                start = max(max(enter, low[ring]), 0.0)
+                if start <= min(leave, high[ring]) and start < horizontal[ring, column]:
+                    horizontal[ring, column] = start
+    distances = np.empty((rings, columns))
+    for ring in range(rings):
+        for column in range(columns):
+            distance = horizontal[ring, column] / cos_el[ring]
+            distances[ring, column] = np.inf if distance > range_max else distance
+    return distances
 
 
 def make_scan(model, distances, rng, stamp, with_points=False):
@@ -282,22 +307,13 @@ def make_scan(model, distances, rng, stamp, with_points=False):
         raise ValueError(f'distances must have shape {(len(model.elevations), model.columns)}, '
                          f'got {distances.shape}')
     noise = rng.normal(0.0, model.noise_std, distances.shape) if model.noise_std > 0 else 0.0
-    noisy = distances + noise
-    sin_el = np.sin(model.elevations)[:, None]
-    cos_el = np.cos(model.elevations)[:, None]
-    hit = np.isfinite(noisy)
-    with np.errstate(invalid='ignore'):
-        heights = model.mount_height + np.where(hit, noisy, 0.0) * sin_el
-        horizontal = np.where(hit, noisy, 0.0) * cos_el
-    in_band = hit & (heights >= model.min_height) & (heights <= model.max_height)
-    valid = hit & (noisy >= model.range_min) & (noisy <= model.range_max)
-    kept = valid & in_band & (horizontal >= model.range_min)
-    too_close = in_band & ~kept & (horizontal < model.range_min)
-    ranges = np.where(kept, horizontal, np.inf).min(axis=0)
-    if model.too_close == 'report':
-        ranges[too_close.any(axis=0)] = -np.inf
+    noisy = np.ascontiguousarray(distances + noise, dtype=float)
+    ranges = _flatten(noisy, np.sin(model.elevations), np.cos(model.elevations),
+                      model.mount_height, model.min_height, model.max_height, model.range_min,
+                      model.range_max, model.too_close == 'report')
     points = rings = None
     if with_points:
+        valid = np.isfinite(noisy) & (noisy >= model.range_min) & (noisy <= model.range_max)
         ring_index, column_index = np.nonzero(valid)
         directions = model.directions()[ring_index, column_index]
         points = directions * noisy[ring_index, column_index][:, None]
@@ -305,3 +321,35 @@ def make_scan(model, distances, rng, stamp, with_points=False):
     return Scan(stamp=stamp, angle_min=model.angle_min, angle_increment=model.angle_increment,
                 ranges=ranges, range_min=model.range_min, range_max=model.range_max,
                 scan_time=model.period, points=points, rings=rings)
+
+
+@njit('float64[::1](float64[:, ::1], float64[::1], float64[::1], float64, float64, float64,'
+      ' float64, float64, boolean)', cache=True)
+def _flatten(noisy, sin_el, cos_el, mount_height, min_height, max_height, range_min, range_max,
+             report_too_close):
+    """Kernel of :func:`make_scan`: per column, the smallest horizontal range kept [m].
+
+    A return is kept if its 3-D range is within [range_min, range_max], its height within
+    [min_height, max_height] and its horizontal range at least range_min; a column with a
+    return in the band but horizontally nearer than range_min reads -inf if
+    ``report_too_close``.
+    """
+    rings, columns = noisy.shape
+    ranges = np.full(columns, np.inf)
+    for column in range(columns):
+        too_close = False
+        for ring in range(rings):
+            distance = noisy[ring, column]
+            if not math.isfinite(distance):
+                continue
+            height = mount_height + distance * sin_el[ring]
+            if not min_height <= height <= max_height:
+                continue
+            horizontal = distance * cos_el[ring]
+            if horizontal < range_min:
+                too_close = True
+            elif range_min <= distance <= range_max and horizontal < ranges[column]:
+                ranges[column] = horizontal
+        if too_close and report_too_close:
+            ranges[column] = -np.inf
+    return ranges
