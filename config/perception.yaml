@@ -21,6 +21,7 @@ perception_node:
     gate_distance: 1.0
     gate_mahalanobis: 3.72
     unpaired_cost: 0.0
+    gate_max_growth: 0.0
     occluded_constant_velocity: false
     confirm_hits: 3
     max_misses: 5

@@ -209,7 +209,7 @@ def test_hidden_mover_parameters_reach_the_memory():
     assert memory.footprint_radius == 0.3
 
 
-@pytest.mark.parametrize('name, value', [('unpaired_cost', 0.5),
+@pytest.mark.parametrize('name, value', [('unpaired_cost', 0.5), ('gate_max_growth', 0.25),
                                          ('occluded_constant_velocity', True)])
 def test_tracker_parameters_reach_the_tracker(name, value):
     from types import SimpleNamespace

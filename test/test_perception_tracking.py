@@ -321,6 +321,23 @@ def test_with_an_unpaired_cost_two_far_pairs_never_replace_a_close_one(unpaired_
         assert (own, new) == (second, first)
 
 
+@pytest.mark.parametrize('max_growth', [0.0, 0.25])
+def test_a_moving_track_does_not_take_the_cluster_of_the_mover_merged_with_a_wall(max_growth):
+    # A 0.2 m mover at 0.5 m/s, then one view in which DBSCAN has merged it with the wall it
+    # passes: a 1 m ellipse whose centre is 0.3 m off the mover's. With the growth gate the
+    # track coasts and the merged cluster starts a track of its own.
+    tracker = Tracker(TrackerParams(gate_mahalanobis=0.0, gate_max_growth=max_growth))
+    for frame in range(15):
+        (mover,) = tracker.step([measurement(0.2, 0.2, 0.0, (0.05 * frame, 0.0))],
+                                PERIOD if frame else None)
+    assert mover.moving
+    (merged,) = tracker.step([measurement(1.0, 0.2, 0.0, (0.75, 0.3))], PERIOD)
+    if max_growth > 0.0:
+        assert merged is not mover and mover.misses == 1
+    else:
+        assert merged is mover
+
+
 @pytest.mark.parametrize('constant_velocity', [False, True])
 def test_partly_hidden_views_after_a_turn_back_do_not_extrapolate_the_turn(constant_velocity):
     # A mover at 0.25 m/s turns back; three clear views later it is only seen partly hidden

@@ -80,6 +80,10 @@ PARAMETERS = (
     ParamSpec('unpaired_cost', 0.0, 'association cost of leaving a track or a measurement '
               'unpaired (0: as many pairs as the gates allow, as published; > 0: minimum total '
               'cost, so two far pairs never replace a close one)', 0.0, 10.0, unit='m'),
+    ParamSpec('gate_max_growth', 0.0, 'a confirmed track reported moving is not associated '
+              'with a measurement whose major semi-axis is larger than its own by more than '
+              'this: the mover merged with what it passes (0: off, as published; '
+              'docs/perception.md)', 0.0, 10.0, unit='m'),
     ParamSpec('occluded_constant_velocity', False, "zero a track's acceleration after an "
               'update with a partly hidden bounding ellipse, so it is not extrapolated from '
               'the last clear views (false: as published; docs/perception.md)'),
@@ -265,7 +269,7 @@ def pipeline_params(values):
                           values.circle_min_points),
         tracker=TrackerParams(
             gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
-            unpaired_cost=values.unpaired_cost,
+            unpaired_cost=values.unpaired_cost, gate_max_growth=values.gate_max_growth,
             occluded_constant_velocity=values.occluded_constant_velocity,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,

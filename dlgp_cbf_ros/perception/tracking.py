@@ -51,6 +51,12 @@ class TrackerParams:
         a track or a measurement unpaired costs this [m] each, and the assignment minimises
         the total cost, so two pairs replace a pair only if they cost less than it plus twice
         this. At half ``gate_distance`` every gated pair is still preferred to two unpaired.
+    gate_max_growth : float
+        0: off (published behaviour). > 0: a confirmed track reported moving is not associated
+        with a measurement whose major semi-axis exceeds the track's by more than this [m]:
+        such a measurement is the mover merged with what it passes (a wall, another obstacle;
+        DBSCAN joins cells within 0.5 m), whose centre and velocity belong to neither. The
+        track coasts on its prediction instead, and the merged cluster gets a track of its own.
     occluded_constant_velocity : bool
         False: published behaviour. True: after an update with a partly hidden bounding
         ellipse (its centre noise inflated, ``KalmanParams.occluded_noise_factor``) the track's
@@ -93,6 +99,7 @@ class TrackerParams:
     gate_distance: float = 1.0
     gate_mahalanobis: float = 3.72
     unpaired_cost: float = 0.0
+    gate_max_growth: float = 0.0
     occluded_constant_velocity: bool = False
     confirm_hits: int = 3
     max_misses: int = 5
@@ -339,6 +346,8 @@ class Tracker:
             if background is not None:
                 hidden = np.array([track.hidden for track in self.tracks])
                 admissible &= ~(hidden[:, None] & np.asarray(background, dtype=bool)[None, :])
+            if p.gate_max_growth > 0.0:
+                admissible &= ~self._merged(measurements)
             rows, cols = linear_sum_assignment(self._assignment_cost(distance, admissible))
             for row, col in zip(rows, cols):
                 if (row < len(self.tracks) and col < len(measurements)
@@ -435,6 +444,15 @@ class Tracker:
             return []
         return [track for track in self.tracks
                 if track.misses > 0 and track.confirmed(self.params.confirm_hits)]
+
+    def _merged(self, measurements):
+        """(T, M) whether measurement m is too large for track t (``gate_max_growth``)."""
+        p = self.params
+        moving = np.array([track.moving and track.confirmed(p.confirm_hits)
+                           for track in self.tracks])
+        track_axes = np.array([track.filter.ellipse(p.min_semi_axis).a for track in self.tracks])
+        measured_axes = np.array([m.ellipse.a for m in measurements])
+        return moving[:, None] & (measured_axes[None, :] > track_axes[:, None] + p.gate_max_growth)
 
     def _mahalanobis_sq(self, offsets, measurements):
         """Squared Mahalanobis norms (T, M) of the centre innovations ``offsets`` (T, M, 2)."""
