@@ -177,11 +177,15 @@ def _circle_interval(direction_x, direction_y, center_x, center_y, radius):
     return along - root, along + root
 
 
-@njit('UniTuple(float64, 2)(float64, float64, float64, float64, float64, float64, float64)',
-      cache=True)
-def _box_interval(direction_x, direction_y, center_x, center_y, yaw, half_length, half_width):
-    """Entry / exit horizontal distances of a ray from the origin through a rotated rectangle."""
-    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+@njit('UniTuple(float64, 2)(float64, float64, float64, float64, float64, float64, float64,'
+      ' float64)', cache=True)
+def _box_interval(direction_x, direction_y, center_x, center_y, cos_yaw, sin_yaw, half_length,
+                  half_width):
+    """Entry / exit horizontal distances of a ray from the origin through a rectangle.
+
+    The rectangle's heading relative to the sensor is given by its cosine and sine (computed
+    once per obstacle, not once per column).
+    """
     # The ray in the box frame: start (origin) and direction.
     starts = (-cos_yaw * center_x - sin_yaw * center_y, sin_yaw * center_x - cos_yaw * center_y)
     components = (cos_yaw * direction_x + sin_yaw * direction_y,
@@ -258,11 +262,12 @@ def _cast(tan_el, cos_el, cos_az, sin_az, angle_min, angle_increment, range_max,
             last = math.ceil((bearing + half_width - angle_min) / angle_increment)
             count = min(last - first + 1, columns)
         _height_interval(tan_el, origin[2], heights[index], low, high)
+        box_cos, box_sin = math.cos(yaws[index] - yaw), math.sin(yaws[index] - yaw)
         for step in range(count):
             column = (first + step) % columns
             if is_box[index]:
                 enter, leave = _box_interval(cos_az[column], sin_az[column], center_x, center_y,
-                                             yaws[index] - yaw, half_extents[index, 0],
+                                             box_cos, box_sin, half_extents[index, 0],
                                              half_extents[index, 1])
             else:
                 enter, leave = _circle_interval(cos_az[column], sin_az[column], center_x,
