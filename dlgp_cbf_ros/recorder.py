@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from dlgp_cbf_ros.bag import offered_qos
@@ -54,11 +55,22 @@ def _number(text):
         return None
 
 
+def _wall_clock(node_kwargs):
+    """``node_kwargs`` with ``use_sim_time`` forced off, for nodes that never read ROS time.
+
+    The recorders time with ``time.monotonic`` (or not at all); with sim time each would take
+    every ``/clock`` message for nothing.
+    """
+    overrides = [*node_kwargs.get('parameter_overrides', ()),
+                 Parameter('use_sim_time', Parameter.Type.BOOL, False)]
+    return {**node_kwargs, 'parameter_overrides': overrides}
+
+
 class EpisodeRecorder(Node):
     """Collect ``sim/state``, ``controller/status`` and command timing until the episode ends."""
 
     def __init__(self, method='', progress=True, stamped_cmd=False, **node_kwargs):
-        super().__init__('episode_recorder', **node_kwargs)
+        super().__init__('episode_recorder', **_wall_clock(node_kwargs))
         self.method = method
         self.progress = progress
         self.rows = []
@@ -196,7 +208,7 @@ class BagRecorder(Node):
     """
 
     def __init__(self, writer, **node_kwargs):
-        super().__init__(BAG_NODE_NAME, **node_kwargs)
+        super().__init__(BAG_NODE_NAME, **_wall_clock(node_kwargs))
         self.writer = writer
         self._bag_subscriptions = [
             (topic.name, self.create_subscription(

@@ -76,14 +76,9 @@ def spin_for(executor, seconds):
 
 def make_recorder(context, args, files):
     """Create the node that records the episode (see :class:`EpisodeRecorder`)."""
-    from rclpy.parameter import Parameter
     from dlgp_cbf_ros.recorder import EpisodeRecorder
-    # Wall-clock node (it times the episode with time.monotonic): with sim time it would take
-    # every /clock message for nothing.
     return EpisodeRecorder(context=context, method=args.method, progress=not args.quiet,
-                           stamped_cmd=command_types_stamped(files)[0],
-                           parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL,
-                                                          False)])
+                           stamped_cmd=command_types_stamped(files)[0])
 
 
 @contextmanager
@@ -100,11 +95,8 @@ def bag_recording(context, bag):
     if bag is None:
         yield
         return
-    from rclpy.parameter import Parameter
     from dlgp_cbf_ros.recorder import BagRecorder
-    # Wall-clock node: with sim time it would subscribe to the clock for nothing.
-    node = BagRecorder(bag, context=context, parameter_overrides=[
-        Parameter('use_sim_time', Parameter.Type.BOOL, False)])
+    node = BagRecorder(bag, context=context)
     stop = threading.Event()
     failures = []
 
