@@ -10,8 +10,9 @@ VLP-16 scan of the paper world costs about 0.2 ms. pybullet's ``rayTestBatch`` i
 reference (``dlgp_cbf_ros.sim.bullet``); a test holds the two in agreement.
 """
 
-import math
 from dataclasses import dataclass
+from functools import cached_property
+import math
 
 import numpy as np
 from numba import njit
@@ -86,6 +87,17 @@ class LidarModel:
         """Column azimuths in ``base_scan``, shape (C,) [rad]."""
         return self.angle_min + self.angle_increment * np.arange(self.columns)
 
+    @cached_property
+    def ray_trigonometry(self):
+        """Trigonometry every cast and flattening reads, computed once per model.
+
+        ``(tan, cos, sin)`` of the ring elevations, (R,) each, then ``(cos, sin)`` of the
+        column azimuths, (C,) each. Shared arrays: not to be modified.
+        """
+        azimuths = self.azimuths
+        return (np.tan(self.elevations), np.cos(self.elevations), np.sin(self.elevations),
+                np.cos(azimuths), np.sin(azimuths))
+
     def directions(self, yaw=0.0):
         """Return unit ray directions, shape (R, C, 3), in base_scan rotated by ``yaw``."""
         azimuths = self.azimuths + yaw
@@ -155,10 +167,10 @@ def cast_rays(model, origin, yaw, snapshot):
     origin = np.asarray(origin, dtype=float)
     if origin.shape != (3,) or not np.all(np.isfinite(origin)) or not math.isfinite(yaw):
         raise ValueError(f'sensor pose must be finite with origin shape (3,), got {origin}, {yaw}')
-    azimuths = model.azimuths
-    return _cast(np.tan(model.elevations), np.cos(model.elevations), np.cos(azimuths),
-                 np.sin(azimuths), model.angle_min, model.angle_increment, model.range_max,
-                 origin, float(yaw), np.ascontiguousarray(snapshot.centers, dtype=float),
+    tan_el, cos_el, _, cos_az, sin_az = model.ray_trigonometry
+    return _cast(tan_el, cos_el, cos_az, sin_az, model.angle_min, model.angle_increment,
+                 model.range_max, origin, float(yaw),
+                 np.ascontiguousarray(snapshot.centers, dtype=float),
                  np.ascontiguousarray(snapshot.bounding_radii, dtype=float),
                  np.ascontiguousarray(snapshot.is_box, dtype=np.bool_),
                  np.ascontiguousarray(snapshot.yaws, dtype=float),
@@ -313,9 +325,10 @@ def make_scan(model, distances, rng, stamp, with_points=False):
                          f'got {distances.shape}')
     noise = rng.normal(0.0, model.noise_std, distances.shape) if model.noise_std > 0 else 0.0
     noisy = np.ascontiguousarray(distances + noise, dtype=float)
-    ranges = _flatten(noisy, np.sin(model.elevations), np.cos(model.elevations),
-                      model.mount_height, model.min_height, model.max_height, model.range_min,
-                      model.range_max, model.too_close == 'report')
+    _, cos_el, sin_el, _, _ = model.ray_trigonometry
+    ranges = _flatten(noisy, sin_el, cos_el, model.mount_height, model.min_height,
+                      model.max_height, model.range_min, model.range_max,
+                      model.too_close == 'report')
     points = rings = None
     if with_points:
         valid = np.isfinite(noisy) & (noisy >= model.range_min) & (noisy <= model.range_max)
