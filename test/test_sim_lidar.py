@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, HealthCheck, settings, strategies as st
 
-from dlgp_cbf_ros.sim.lidar import cast_rays, make_scan
+from dlgp_cbf_ros.sim.lidar import cast_rays, make_scan, PrefetchedNormals
 from dlgp_cbf_ros.sim.simulator import Simulator
 from dlgp_cbf_ros.sim.world import world_from_dict
 
@@ -159,3 +159,16 @@ def test_analytic_caster_agrees_with_pybullet_on_random_scenes(obstacles, yaw):
     firm = np.isfinite(shrunk) & np.isclose(shrunk, grown, rtol=0.0, atol=2e-3)
     assert np.all(np.abs(analytic[firm] - reference[firm])
                   <= shrunk[firm] - grown[firm] + 1e-9)
+
+
+def test_prefetched_normals_are_the_generators_draws_in_order():
+    direct = np.random.default_rng(7)
+    prefetched = PrefetchedNormals(np.random.default_rng(7), 0.03, (16, 5))
+    try:
+        for _ in range(5):
+            np.testing.assert_array_equal(prefetched.normal(0.0, 0.03, (16, 5)),
+                                          direct.normal(0.0, 0.03, (16, 5)))
+        with pytest.raises(ValueError, match='prefetched'):
+            prefetched.normal(0.0, 0.01, (16, 5))
+    finally:
+        prefetched.close()

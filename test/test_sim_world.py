@@ -149,3 +149,16 @@ def test_closest_surface_points_lie_on_the_outline_at_the_surface_distance():
         np.testing.assert_allclose(on_outline, 0.0, atol=1e-12)
     np.testing.assert_allclose(snapshot.closest_surface_points(np.array([3.0, 0.0]))[0],
                                [3.5, 0.0])
+
+
+def test_the_closest_point_of_one_obstacle_is_its_row_of_the_closest_points_of_all():
+    world = world_from_dict(minimal(obstacles=[
+        {'shape': 'cylinder', 'radius': 0.5, 'position': [3.0, 0.0]},
+        {'shape': 'box', 'size': [2.0, 1.0, 1.0], 'position': [0.0, 3.0], 'yaw': 0.4},
+        {'shape': 'box', 'size': [0.2, 4.0, 1.0], 'position': [-1.0, -1.0], 'yaw': -1.1}]))
+    snapshot = world.snapshot(0.0)
+    for point in np.random.default_rng(1).uniform(-3.0, 5.0, (300, 2)):
+        every = snapshot.closest_surface_points(point)
+        for index in range(len(every)):
+            np.testing.assert_array_equal(snapshot.closest_surface_point(point, index),
+                                          every[index])

@@ -3,16 +3,17 @@
 from dataclasses import dataclass
 
 import numpy as np
-# scikit-learn's DBSCAN in its two parts, without the estimator around them: the same KD-tree
-# radius query DBSCAN(algorithm='kd_tree') makes (leaf size 30, Euclidean) and its labelling
-# loop. The estimator's input validation and joblib dispatch of the query cost more than the
-# clustering itself on a scan's few hundred cells; the labels are the estimator's, bit for bit
-# (test_perception_clustering.py compares them with sklearn.cluster.DBSCAN).
+from scipy.spatial import cKDTree
+# scikit-learn's DBSCAN labelling loop, without the estimator around it: the estimator's input
+# validation (about 0.2 ms per call of its KD-tree, twice per fit) cost more than the
+# clustering itself on a scan's few hundred cells. The neighbourhoods it is given are found by
+# scipy's KD-tree (module docstring of dbscan_labels); test_perception_clustering.py compares the
+# labels with sklearn.cluster.DBSCAN's.
 from sklearn.cluster._dbscan_inner import dbscan_inner
-from sklearn.neighbors import KDTree
 
-# DBSCAN's default (sklearn.cluster.DBSCAN(leaf_size=30)).
-KD_TREE_LEAF_SIZE = 30
+# Relative widening of scipy's candidate search radius: every pair within eps by the exact test
+# below is among the candidates, whatever scipy's own rounding of its distances.
+CANDIDATE_RADIUS_MARGIN = 1e-9
 
 
 @dataclass(frozen=True)
@@ -38,10 +39,18 @@ class Clusters:
 
 
 def dbscan_labels(points, eps, min_samples):
-    """Return the DBSCAN labels of ``points``, bit for bit those of scikit-learn's estimator.
+    """Return the DBSCAN labels of ``points``, those of scikit-learn's estimator.
 
-    ``sklearn.cluster.DBSCAN(eps=eps, min_samples=min_samples,
-    algorithm='kd_tree').fit_predict(points)`` gives the same labels.
+    Two points are neighbours when their squared Euclidean distance, summed coordinate by
+    coordinate in float64, is at most ``eps * eps``: the test scikit-learn's KD-tree makes point
+    by point. Candidate pairs come from scipy's ``cKDTree.query_pairs`` with a radius widened by
+    ``CANDIDATE_RADIUS_MARGIN``; scikit-learn's labelling loop (``dbscan_inner``) then numbers
+    the clusters. ``sklearn.cluster.DBSCAN(eps=eps, min_samples=min_samples,
+    algorithm='kd_tree').fit_predict(points)`` gives the same labels (tested on random points
+    and on cell centres whose neighbours are exactly eps apart, and identical on the 868 scenes
+    of the paper world's two profiles). One difference is possible: scikit-learn's tree accepts
+    a whole node by a square-rooted bound, which can take in a pair whose squared distance
+    exceeds ``eps * eps`` by one unit in the last place.
 
     Parameters
     ----------
@@ -58,11 +67,25 @@ def dbscan_labels(points, eps, min_samples):
     numpy.ndarray, shape (N,), intp
         Cluster of each point, numbered in the order of their first core point; -1 noise.
     """
-    neighbourhoods = KDTree(points, leaf_size=KD_TREE_LEAF_SIZE,
-                            metric='euclidean').query_radius(points, eps)
-    core = np.fromiter(map(len, neighbourhoods), dtype=np.intp, count=len(points)) >= min_samples
-    labels = np.full(len(points), -1, dtype=np.intp)
-    dbscan_inner(core.astype(np.uint8), neighbourhoods, labels)
+    count = len(points)
+    pairs = cKDTree(points).query_pairs(eps * (1.0 + CANDIDATE_RADIUS_MARGIN),
+                                        output_type='ndarray')
+    difference = points[pairs[:, 0]] - points[pairs[:, 1]]
+    squared = difference[:, 0] * difference[:, 0]
+    for axis in range(1, points.shape[1]):
+        squared = squared + difference[:, axis] * difference[:, axis]
+    pairs = pairs[squared <= eps * eps]
+    itself = np.arange(count)
+    rows = np.concatenate([itself, pairs[:, 0], pairs[:, 1]])
+    columns = np.concatenate([itself, pairs[:, 1], pairs[:, 0]])[np.argsort(rows, kind='stable')]
+    sizes = np.bincount(rows, minlength=count)
+    neighbourhoods = np.empty(count, dtype=object)
+    start = 0
+    for index, end in enumerate(np.cumsum(sizes).tolist()):
+        neighbourhoods[index] = columns[start:end]
+        start = end
+    labels = np.full(count, -1, dtype=np.intp)
+    dbscan_inner((sizes >= min_samples).astype(np.uint8), neighbourhoods, labels)
     return labels
 
 

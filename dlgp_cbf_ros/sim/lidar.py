@@ -10,6 +10,7 @@ VLP-16 scan of the paper world costs about 0.2 ms. pybullet's ``rayTestBatch`` i
 reference (``dlgp_cbf_ros.sim.bullet``); a test holds the two in agreement.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 import math
@@ -296,6 +297,52 @@ def _cast(tan_el, cos_el, cos_az, sin_az, angle_min, angle_increment, range_max,
     return distances
 
 
+class PrefetchedNormals:
+    """A generator's normal draws of one size, each drawn on a worker thread ahead of its use.
+
+    :meth:`normal` returns what ``rng.normal(0.0, scale, size)`` would, draw by draw in the
+    same order (only the worker touches ``rng`` after construction), but the next draw is made
+    while the caller works on the current one: numpy's generator releases the GIL while it
+    fills an array, so on a second core the scan's 28,800 normals (about 0.4 ms) leave the
+    simulator's step. :meth:`close` stops the worker.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The stream, given up to this object.
+    scale : float
+        Standard deviation of every draw (> 0).
+    size : tuple of int
+        Shape of every draw.
+    """
+
+    def __init__(self, rng, scale, size):
+        self.scale = float(scale)
+        self.size = tuple(size)
+        self._rng = rng
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='scan_noise')
+        self._next = self._worker.submit(self._rng.normal, 0.0, self.scale, self.size)
+
+    def normal(self, loc, scale, size):
+        """Return the next draw, shape ``size``; only ``loc`` 0 and the fixed scale and size.
+
+        Raises
+        ------
+        ValueError
+            If asked for another distribution than the one prefetched.
+        """
+        if (loc, scale, tuple(size)) != (0.0, self.scale, self.size):
+            raise ValueError(f'prefetched normal(0.0, {self.scale}, {self.size}), asked for '
+                             f'normal({loc}, {scale}, {size})')
+        draw = self._next.result()
+        self._next = self._worker.submit(self._rng.normal, 0.0, self.scale, self.size)
+        return draw
+
+    def close(self):
+        """Stop the worker thread (the draw in progress is finished and dropped)."""
+        self._worker.shutdown(wait=True, cancel_futures=True)
+
+
 def make_scan(model, distances, rng, stamp, with_points=False):
     """Add range noise and flatten a ring x column scan to a LaserScan, as pointcloud_to_laserscan.
 
@@ -304,7 +351,7 @@ def make_scan(model, distances, rng, stamp, with_points=False):
     model : LidarModel
     distances : numpy.ndarray, shape (R, C)
         Exact distances from :func:`cast_rays` [m].
-    rng : numpy.random.Generator
+    rng : numpy.random.Generator or PrefetchedNormals
         Noise source; one normal draw per ray whether it hits or not, so the stream advances by
         the same amount every scan (determinism does not depend on the scene).
     stamp : float

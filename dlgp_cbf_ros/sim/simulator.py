@@ -22,7 +22,7 @@ import numpy as np
 
 from dlgp_cbf_ros.sim.bullet import BulletScene, PhysicsPlant
 from dlgp_cbf_ros.sim.faults import DelayLine, DriftingOdometry, ScanChannel
-from dlgp_cbf_ros.sim.lidar import cast_rays, LidarModel, make_scan
+from dlgp_cbf_ros.sim.lidar import cast_rays, LidarModel, make_scan, PrefetchedNormals
 from dlgp_cbf_ros.sim.robot import KinematicPlant, Limits, MODELS, wrap_angle
 
 EPISODE_STATES = ('running', 'goal_reached', 'collision', 'time_limit')
@@ -131,6 +131,10 @@ class Simulator:
         self.substeps = max(int(math.ceil(self.period / max_substep - 1e-9)), 1)
         scan_seed, odom_seed, drop_seed = np.random.SeedSequence(int(seed)).spawn(3)
         self._scan_rng = np.random.default_rng(scan_seed)
+        if self.lidar.noise_std > 0:
+            # The same stream, drawn a scan ahead on a worker thread (PrefetchedNormals).
+            self._scan_rng = PrefetchedNormals(self._scan_rng, self.lidar.noise_std,
+                                               (len(self.lidar.elevations), self.lidar.columns))
         self._odom_rng = np.random.default_rng(odom_seed)
         self.scan_channel = ScanChannel(faults.scan_drop_probability, faults.scan_latency,
                                         np.random.default_rng(drop_seed))
@@ -141,6 +145,7 @@ class Simulator:
         # (time [s], robot position (x, y) [m], exact clearance [m]) of the last exact check.
         self._last_clearance = None
         self._snapshot = None       # (time [s], ObstacleSnapshot) of the last one built
+        self._surface_distances = None  # ((time [s], x, y), distances (M,) [m]) last computed
         self.collided = False
         self.contact = None
         self.episode = Episode('running', 0.0, '')
@@ -268,13 +273,22 @@ class Simulator:
         v, yaw = self.velocity[0], self.pose[2]
         return (v * math.cos(yaw), v * math.sin(yaw))
 
+    def _surface_distances_at(self, t):
+        """Signed distances from the robot centre to each obstacle surface at ``t``, (M,) [m].
+
+        Kept for the last (time, position): a step's state asks for them three times.
+        """
+        key = (t, self.pose[0], self.pose[1])
+        if self._surface_distances is None or self._surface_distances[0] != key:
+            distances = self._snapshot_at(t).surface_distances(np.array(self.pose[:2]))
+            self._surface_distances = (key, distances)
+        return self._surface_distances[1]
+
     def _nearest_surface_at(self, t):
         """Return (index, centre distance [m], closest outline point (x, y)) of the nearest one."""
-        snapshot = self._snapshot_at(t)
-        position = np.array(self.pose[:2])
-        distances = snapshot.surface_distances(position)
+        distances = self._surface_distances_at(t)
         index = int(np.argmin(distances))
-        point = snapshot.closest_surface_points(position)[index]
+        point = self._snapshot_at(t).closest_surface_point(np.array(self.pose[:2]), index)
         return index, float(distances[index]), (float(point[0]), float(point[1]))
 
     def speed_toward_nearest_obstacle(self):
@@ -293,7 +307,7 @@ class Simulator:
     def _center_distance_at(self, t):
         if not self.world.obstacles:
             return math.inf
-        return float(self._snapshot_at(t).surface_distances(np.array(self.pose[:2])).min())
+        return float(self._surface_distances_at(t).min())
 
     def _clearance_at(self, t):
         return self._center_distance_at(t) - self.robot.footprint_radius
@@ -391,7 +405,9 @@ class Simulator:
                 (v + noise[3], w + noise[4]))
 
     def close(self):
-        """Release the pybullet client."""
+        """Release the pybullet client and the scan noise's worker thread."""
+        if isinstance(self._scan_rng, PrefetchedNormals):
+            self._scan_rng.close()
         self.scene.close()
 
 

@@ -253,24 +253,36 @@ class ObstacleSnapshot:
         the one on the +x side.
         """
         point = finite_array(point_xy, (2,), 'point_xy')
-        offsets = point - self.centers
-        cos_yaw, sin_yaw = np.cos(self.yaws), np.sin(self.yaws)
+        return self._closest_points(point, slice(None))
+
+    def closest_surface_point(self, point_xy, index):
+        """Point of obstacle ``index``'s outline nearest to a point, shape (2,) [m].
+
+        Row ``index`` of :meth:`closest_surface_points`, computed for that obstacle alone.
+        """
+        point = finite_array(point_xy, (2,), 'point_xy')
+        return self._closest_points(point, slice(index, index + 1))[0]
+
+    def _closest_points(self, point, obstacles):
+        centers, half_extents = self.centers[obstacles], self.half_extents[obstacles]
+        offsets = point - centers
+        cos_yaw, sin_yaw = np.cos(self.yaws[obstacles]), np.sin(self.yaws[obstacles])
         local = np.stack([cos_yaw * offsets[:, 0] + sin_yaw * offsets[:, 1],
                           -sin_yaw * offsets[:, 0] + cos_yaw * offsets[:, 1]], axis=1)
-        on_box = np.clip(local, -self.half_extents, self.half_extents)
-        inside = np.all(np.abs(local) < self.half_extents, axis=1)
+        on_box = np.clip(local, -half_extents, half_extents)
+        inside = np.all(np.abs(local) < half_extents, axis=1)
         # From inside, move the coordinate whose side is nearest out onto that side.
-        side = np.argmin(self.half_extents - np.abs(local), axis=1)
+        side = np.argmin(half_extents - np.abs(local), axis=1)
         rows = np.flatnonzero(inside)
         sign = np.where(local[rows, side[rows]] < 0.0, -1.0, 1.0)
-        on_box[rows, side[rows]] = sign * self.half_extents[rows, side[rows]]
-        box = self.centers + np.stack([cos_yaw * on_box[:, 0] - sin_yaw * on_box[:, 1],
-                                       sin_yaw * on_box[:, 0] + cos_yaw * on_box[:, 1]], axis=1)
+        on_box[rows, side[rows]] = sign * half_extents[rows, side[rows]]
+        box = centers + np.stack([cos_yaw * on_box[:, 0] - sin_yaw * on_box[:, 1],
+                                  sin_yaw * on_box[:, 0] + cos_yaw * on_box[:, 1]], axis=1)
         length = np.hypot(offsets[:, 0], offsets[:, 1])
         direction = offsets / np.where(length > 0.0, length, 1.0)[:, None]
         direction[length == 0.0] = (1.0, 0.0)
-        cylinder = self.centers + self.half_extents[:, :1] * direction
-        return np.where(self.is_box[:, None], box, cylinder)
+        cylinder = centers + half_extents[:, :1] * direction
+        return np.where(self.is_box[obstacles][:, None], box, cylinder)
 
 
 @dataclass(frozen=True)
