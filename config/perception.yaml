@@ -64,6 +64,7 @@ perception_node:
     footprint_radius: 0.124   # Burger; the launcher sets the world's robot model
     # A hidden mover's track takes no measurement of background cells (docs/perception.md).
     memory_hidden_skip_background: false
+    memory_newcomer_cells: false
     # Report the unseen side of obstacles (cells beside them no scan proved free) as remembered
     # cells (docs/perception.md, Unobserved frontier): DLGP-CBF+ at-fault collisions 24 -> 14
     # of 325, static 10 -> 1, but success 276 -> 245 with the go-to-goal (it waits in front).

@@ -31,6 +31,52 @@ def test_background_grows_through_touching_occupied_cells_and_stops_at_a_gap():
     assert not np.any(background_cells(geometry, cells, np.zeros(len(cells), dtype=bool)))
 
 
+def test_background_does_not_spread_through_newcomer_cells_unless_they_are_established():
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 2.0)
+    # A wall along row 3 (cols 2..5, the first established) and a mover touching its end
+    # (cols 6..7): the mover's cells are newcomers, and so is col 4 of the wall, established.
+    cells = flat(geometry, [(3, 2), (3, 3), (3, 4), (3, 5), (3, 6), (3, 7)])
+    established = np.array([True, False, True, False, False, False])
+    newcomers = np.array([False, False, True, False, True, True])
+    assert list(background_cells(geometry, cells, established, newcomers)) == [True] * 4 + [
+        False] * 2
+    assert np.all(background_cells(geometry, cells, established))
+    with pytest.raises(ValueError, match='newcomer'):
+        background_cells(geometry, cells, established, newcomers[:3])
+
+
+def test_newcomers_are_cells_occupied_where_the_last_scan_saw_free_space_while_they_stay():
+    wall = Wall((-2.0, 1.5), (2.0, 1.5))
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
+    memory = ObstacleMemory(MemoryParams(newcomer_cells=True))
+    free_space = FreeSpace(render([wall], (0.0, 0.0, 0.0), 0.0, np.random.default_rng(0)),
+                           beam_angles(), (0.0, 0.0, 0.0), RANGE_MIN, RANGE_MAX)
+
+    def cells_at(points):
+        rows, cols, _ = geometry.cell_of(np.array(points))
+        return np.unique(rows * geometry.width + cols)
+
+    wall_cells = cells_at([[x, 1.55] for x in (-0.5, 0.0, 0.5)])
+    floor_cells = cells_at([[x, 1.0] for x in (-0.3, 0.3)])
+    cells = np.concatenate([floor_cells, wall_cells])
+    order = np.argsort(cells)
+    assert not np.any(memory.newcomers(geometry, cells[order]))     # no evidence yet
+    memory.update(geometry, wall_cells, wall_cells, free_space, (0.0, 0.0, 0.0), 0.0)
+    # The floor in front of the wall was crossed by the beams; the wall's cells stopped them.
+    newcomer = memory.newcomers(geometry, cells[order])
+    assert list(newcomer[np.argsort(order)]) == [True] * len(floor_cells) + [False] * len(
+        wall_cells)
+    # A scan that proves nothing (all NaN): a newcomer still occupied stays one, a cell that
+    # was not one does not become one.
+    nothing = FreeSpace(np.full(BEAMS, np.nan), beam_angles(), (0.0, 0.0, 0.0), RANGE_MIN,
+                        RANGE_MAX)
+    memory.update(geometry, cells[order], cells[order], nothing, (0.0, 0.0, 0.0), 0.1)
+    assert list(memory.newcomers(geometry, cells[order])) == list(newcomer)
+    memory.update(geometry, cells[order], cells[order], nothing, (0.0, 0.0, 0.0), 0.2)
+    assert list(memory.newcomers(geometry, wall_cells)) == [False] * len(wall_cells)
+    assert not np.any(ObstacleMemory().newcomers(geometry, cells[order]))   # off by default
+
+
 def test_a_cell_is_background_after_the_age_unless_a_mover_covers_it_before():
     # The memory's own update bookkeeping, with no scan geometry involved: each update says
     # which cells are seen, and which of them are static.
@@ -57,7 +103,8 @@ def test_a_cell_is_background_after_the_age_unless_a_mover_covers_it_before():
         ObstacleMemory(MemoryParams(background_age=-1.0))
 
 
-def mover_beside_wall(background_age, gap, speed, seed=0, counted=None, tolerance=0.1):
+def mover_beside_wall(background_age, gap, speed, seed=0, counted=None, tolerance=0.1,
+                      newcomer_cells=False):
     """Share of scans with a track on the mover at its velocity, while it is beside the wall.
 
     A robot standing at the origin sees the wall alone for 2 s, then a circle appears 0.5 m
@@ -65,7 +112,7 @@ def mover_beside_wall(background_age, gap, speed, seed=0, counted=None, toleranc
     of the time in view [s] or a number) and ``speed`` [m/s]. Counted after its first second in
     view, while its centre is at least 0.5 m inside the wall's ends (and ``counted(time in
     view)`` is true). A track is on the mover if its centre is within 0.1 m and its velocity
-    within ``tolerance`` [m/s] of the truth.
+    within ``tolerance`` [m/s] of the truth. ``newcomer_cells``: the memory option.
     """
     gap_at = gap if callable(gap) else (lambda _: gap)
 
@@ -74,7 +121,7 @@ def mover_beside_wall(background_age, gap, speed, seed=0, counted=None, toleranc
                 WALL.p0[1] - gap_at(in_view_for) - MOVER_RADIUS)
     rng = np.random.default_rng(seed)
     pipeline = PerceptionPipeline(PerceptionParams(
-        memory=MemoryParams(background_age=background_age)))
+        memory=MemoryParams(background_age=background_age, newcomer_cells=newcomer_cells)))
     correct = []
     for k in range(60):
         t = k * PERIOD
@@ -115,3 +162,11 @@ def test_a_mover_that_brushes_the_wall_is_its_own_obstacle_again_once_it_has_lef
     after = mover_beside_wall(1.0, gap, 0.5, counted=lambda in_view_for: in_view_for >= 2.6,
                               tolerance=0.25)
     assert after >= 0.9
+
+
+@pytest.mark.parametrize('gap, speed', [(0.02, 0.5), (0.05, 0.5), (0.05, 1.0)])
+def test_a_mover_within_a_cell_of_a_wall_is_tracked_at_its_speed_with_newcomer_cells(gap, speed):
+    # Its cells touch the wall's: background spreads into them through the occupied cells, so
+    # it is often clustered with the wall. It covers floor the beams crossed just before.
+    assert mover_beside_wall(1.0, gap, speed) <= 0.9
+    assert mover_beside_wall(1.0, gap, speed, newcomer_cells=True) >= 0.95

@@ -10,7 +10,9 @@ same scans and poses go through two pipelines (memory on in all):
 
 - ``off``: one clustering of every cell (``background_age`` 0, as published);
 - ``age 1 s``: background segmentation (``background_age`` 1 s, the default,
-  :mod:`~dlgp_cbf_ros.perception.segmentation`).
+  :mod:`~dlgp_cbf_ros.perception.segmentation`);
+- ``age 1 s + newcomers``: the same with ``newcomer_cells`` (off by default): cells occupied
+  where the previous scan saw free space do not take background from what they touch.
 
 What the barrier reads is the velocity of each occupied cell of this scan (``cell_velocities``),
 so that is what is scored. Each cell is given to the obstacle whose surface is nearest (within
@@ -84,6 +86,7 @@ SETTLE = 1.0            # [s] after a mover is first in view
 CONFIGURATIONS = (
     ('off', MemoryParams(background_age=0.0)),
     ('age 1 s', MemoryParams(background_age=1.0)),
+    ('age 1 s + newcomers', MemoryParams(background_age=1.0, newcomer_cells=True)),
 )
 
 

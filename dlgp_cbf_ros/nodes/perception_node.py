@@ -158,6 +158,11 @@ PARAMETERS = (
     ParamSpec('memory_hidden_skip_background', False, 'a track hidden in the blind zone is not '
               'associated with a measurement of background cells (a hidden mover does not '
               'reappear as a long-static obstacle; needs memory_background_age > 0)'),
+    ParamSpec('memory_newcomer_cells', False, 'background segmentation: a cell occupied '
+              'where the previous scan saw free space (and, while it stays occupied, each scan '
+              'after) is not background unless static for memory_background_age itself, and '
+              'background does not spread through it (a mover passing within a cell of a wall '
+              'is not merged with the wall; needs memory_background_age > 0)'),
     ParamSpec('memory_unobserved_frontier', False, 'also report, as remembered cells (value '
               '50), the cells within 1.5 m of the LiDAR that no scan has proven free and that '
               'border cells one has: the robot keeps its distance from space it never saw '
@@ -252,6 +257,7 @@ def pipeline_params(values):
                               hidden_lanes=values.memory_hidden_lanes,
                               footprint_radius=values.footprint_radius,
                               hidden_skip_background=values.memory_hidden_skip_background,
+                              newcomer_cells=values.memory_newcomer_cells,
                               unobserved_frontier=values.memory_unobserved_frontier,
                               frontier_blind_only=values.memory_frontier_blind_only,
                               blind_silhouettes=values.memory_blind_silhouettes,

@@ -185,6 +185,11 @@ class MemoryParams:
     hidden_skip_background : bool
         A track hidden in the blind zone is not associated with a measurement of background
         cells (needs ``background_age`` > 0; module docstring).
+    newcomer_cells : bool
+        Background segmentation: a cell occupied where the previous scan proved free space,
+        and one that was such a newcomer in the previous scan and is still occupied, is not
+        background unless held as static for ``background_age`` itself, and background does
+        not spread through it (:meth:`ObstacleMemory.newcomers`; needs ``background_age`` > 0).
     unobserved_frontier : bool
         Also report, as remembered cells, the cells near the sensor that no scan has proven
         free and that border cells one has (:mod:`~dlgp_cbf_ros.perception.unobserved`).
@@ -222,6 +227,7 @@ class MemoryParams:
     hidden_lanes: bool = False
     footprint_radius: float = 0.124
     hidden_skip_background: bool = False
+    newcomer_cells: bool = False
     unobserved_frontier: bool = False
     frontier_blind_only: bool = False
     blind_silhouettes: bool = True
@@ -698,6 +704,9 @@ class ObstacleMemory:
         self.geometry = None
         self.records = np.zeros(0, dtype=RECORD)
         self.last_pose = None
+        # newcomer_cells: the last scan's ray evidence, and its newcomers (grid, flat indices).
+        self._previous_free_space = None
+        self._newcomers = None
 
     def _follow(self, geometry, pose):
         """Re-index the records in ``geometry`` (forget cells outside it); the step's motion.
@@ -769,6 +778,7 @@ class ObstacleMemory:
             free_space.range_min, free_space.ranges, self.params.too_close_bearings,
             self.params.too_close_shadows, updated, kept_cells, kept_points, kept_trust)
         self.records = updated[:stored]
+        self._previous_free_space = free_space
         return MemoryCells(kept_cells[:kept], kept_points[:kept],
                            trust_value(kept_trust[:kept]), blind, cleared, forgotten)
 
@@ -802,6 +812,42 @@ class ObstacleMemory:
         established = np.zeros(len(cells), dtype=bool)
         established[found] = self._aged(self.records['stored_since'][positions[found]], stamp)
         return established
+
+    def newcomers(self, geometry, cells):
+        """Whether each occupied cell came where the beams had just seen free space.
+
+        With ``newcomer_cells``: a cell is a newcomer when every beam of the previous scan
+        through its disc (half its diagonal) passed it (:meth:`FreeSpace.visible_free`), or when
+        it was a newcomer in the previous scan (it is occupied again now). A person walking
+        beside a wall covers floor the beams crossed a moment before; a part of the wall the
+        robot only now comes to see was hidden, or in the blind zone, or out of range, and
+        never proven free. Reads the evidence the previous :meth:`update` left, and remembers
+        this answer for the next scan's: call once per scan, before :meth:`update`.
+
+        Parameters
+        ----------
+        geometry : GridGeometry
+            This scan's grid.
+        cells : numpy.ndarray, shape (N,), int64
+            Flat indices of this scan's occupied cells, sorted and unique.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,), bool
+            False for every cell without ``newcomer_cells`` or before the first update.
+        """
+        cells = np.ascontiguousarray(cells, dtype=np.int64)
+        newcomer = np.zeros(len(cells), dtype=bool)
+        if self.params.newcomer_cells and self._previous_free_space is not None and len(cells):
+            half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
+            newcomer = self._previous_free_space.visible_free(geometry.centres(cells), half)
+            if self._newcomers is not None:
+                old_geometry, old_cells = self._newcomers
+                if old_geometry.resolution == geometry.resolution:
+                    previous, inside = reindexed_cells(old_cells, old_geometry, geometry)
+                    newcomer |= np.isin(cells, previous[inside])
+        self._newcomers = (geometry, cells[newcomer])
+        return newcomer
 
     def _aged(self, since, stamp):
         """Whether cells stored at ``since`` [s] are ``background_age`` old at ``stamp`` [s].

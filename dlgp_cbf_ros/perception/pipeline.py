@@ -288,7 +288,8 @@ class PerceptionPipeline:
         groups = None
         if self.memory is not None and p.memory.background_age > 0.0:
             groups = background_cells(geometry, occupancy.cells,
-                                      self.memory.established(geometry, occupancy.cells, stamp))
+                                      self.memory.established(geometry, occupancy.cells, stamp),
+                                      self.memory.newcomers(geometry, occupancy.cells))
         clusters = cluster_cells(occupancy.centres, p.cluster_eps, p.cluster_min_samples,
                                  p.max_cluster_extent, p.max_cluster_cells, interior, groups)
         cell_cluster = np.full(len(occupancy.cells), -1, dtype=np.int64)

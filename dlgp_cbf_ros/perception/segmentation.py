@@ -27,7 +27,7 @@ from numba import njit
 import numpy as np
 
 
-def background_cells(geometry, cells, established):
+def background_cells(geometry, cells, established, newcomers=None):
     """Return which occupied cells are background (module docstring).
 
     Parameters
@@ -38,31 +38,42 @@ def background_cells(geometry, cells, established):
         Flat indices of this scan's occupied cells.
     established : numpy.ndarray, shape (N,), bool
         Whether the memory has held each cell as static for ``background_age``.
+    newcomers : numpy.ndarray, shape (N,), bool, optional
+        Cells that came where the beams had just seen free space
+        (:meth:`~dlgp_cbf_ros.perception.memory.ObstacleMemory.newcomers`): unless established,
+        they are foreground and background does not spread through them. None: no such cells.
 
     Returns
     -------
     numpy.ndarray, shape (N,), bool
         The established cells and every occupied cell 8-connected to one of them through
-        occupied cells.
+        occupied cells that are not newcomers (and not one itself).
     """
     cells = np.ascontiguousarray(cells, dtype=np.int64)
     established = np.ascontiguousarray(established, dtype=bool)
     if len(cells) != len(established):
         raise ValueError(f'{len(cells)} cells but {len(established)} established flags')
+    isolated = np.zeros(len(cells), dtype=bool)
+    if newcomers is not None:
+        newcomers = np.ascontiguousarray(newcomers, dtype=bool)
+        if len(newcomers) != len(cells):
+            raise ValueError(f'{len(cells)} cells but {len(newcomers)} newcomer flags')
+        isolated = newcomers & ~established
     order = np.argsort(cells)
     connected = np.empty(len(cells), dtype=bool)
-    connected[order] = _connected_to_flagged(cells[order], established[order],
+    connected[order] = _connected_to_flagged(cells[order], established[order], isolated[order],
                                              int(geometry.width))
     return connected
 
 
-@njit('boolean[::1](int64[::1], boolean[::1], int64)', cache=True)
-def _connected_to_flagged(ordered, flagged, width):
+@njit('boolean[::1](int64[::1], boolean[::1], boolean[::1], int64)', cache=True)
+def _connected_to_flagged(ordered, flagged, isolated, width):
     """Whether each of the sorted cells ``ordered`` is 8-connected to a flagged one through them.
 
     Union-find over the cells (a scan has a few hundred, the grid tens of thousands): each cell
     is joined with its copies and with its neighbours to the right and in the row above
     (diagonals included, no wrap from one row's end to the next row), found by binary search.
+    An ``isolated`` cell is joined with none (and is never flagged).
     """
     count = ordered.shape[0]
     parent = np.arange(count)
@@ -82,7 +93,8 @@ def _connected_to_flagged(ordered, flagged, width):
             # The next cell at the offset: for a copy (offset 0), the one after this.
             neighbour = (index + 1 if offset == 0
                          else np.searchsorted(ordered, ordered[index] + offset))
-            if neighbour < count and ordered[neighbour] == ordered[index] + offset:
+            if (neighbour < count and ordered[neighbour] == ordered[index] + offset
+                    and not isolated[index] and not isolated[neighbour]):
                 first, second = root(index), root(neighbour)
                 if first != second:
                     parent[max(first, second)] = min(first, second)
