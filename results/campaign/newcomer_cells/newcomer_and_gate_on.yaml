@@ -1,0 +1,4 @@
+perception_node:
+  ros__parameters:
+    memory_newcomer_cells: true
+    gate_max_growth: 0.25
