@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 # scikit-learn's DBSCAN labelling loop, without the estimator around it: the estimator's input
 # validation (about 0.2 ms per call of its KD-tree, twice per fit) cost more than the
 # clustering itself on a scan's few hundred cells. The neighbourhoods it is given are found by
-# scipy's KD-tree (module docstring of dbscan_labels); test_perception_clustering.py compares the
+# scipy's KD-tree (the docstring of dbscan_labels); test_perception_clustering.py compares the
 # labels with sklearn.cluster.DBSCAN's.
 from sklearn.cluster._dbscan_inner import dbscan_inner
 

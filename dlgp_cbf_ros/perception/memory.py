@@ -838,7 +838,9 @@ class ObstacleMemory:
         """
         cells = np.ascontiguousarray(cells, dtype=np.int64)
         newcomer = np.zeros(len(cells), dtype=bool)
-        if self.params.newcomer_cells and self._previous_free_space is not None and len(cells):
+        if not self.params.newcomer_cells:
+            return newcomer
+        if self._previous_free_space is not None and len(cells):
             half = np.full(len(cells), geometry.resolution / math.sqrt(2.0))
             newcomer = self._previous_free_space.visible_free(geometry.centres(cells), half)
             if self._newcomers is not None:

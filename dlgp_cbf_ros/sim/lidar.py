@@ -321,7 +321,10 @@ class PrefetchedNormals:
         self.size = tuple(size)
         self._rng = rng
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='scan_noise')
-        self._next = self._worker.submit(self._rng.normal, 0.0, self.scale, self.size)
+        self._next = self._submit()
+
+    def _submit(self):
+        return self._worker.submit(self._rng.normal, 0.0, self.scale, self.size)
 
     def normal(self, loc, scale, size):
         """Return the next draw, shape ``size``; only ``loc`` 0 and the fixed scale and size.
@@ -335,7 +338,7 @@ class PrefetchedNormals:
             raise ValueError(f'prefetched normal(0.0, {self.scale}, {self.size}), asked for '
                              f'normal({loc}, {scale}, {size})')
         draw = self._next.result()
-        self._next = self._worker.submit(self._rng.normal, 0.0, self.scale, self.size)
+        self._next = self._submit()
         return draw
 
     def close(self):
