@@ -12,6 +12,9 @@ perception_node:
     cluster_min_samples: 4
     max_cluster_extent: 3.0
     max_cluster_cells: 500
+    # Two tracked obstacles in one DBSCAN cluster, one moving, are split between their tracks
+    # (docs/perception.md, Two tracked obstacles in one cluster; false: as published).
+    split_shared_clusters: true
     max_frame_gap: 1.0
     min_semi_axis: 0.05
     shape_aware_centres: true
@@ -79,6 +82,7 @@ perception_node:
     # ... and by the two edge returns of a run it cuts, straddling the minimum range
     # (docs/perception.md, Silhouettes).
     memory_cut_silhouettes: true
+    memory_silhouette_peak_speed: false
     # A blind cell whose beams all read too close (-inf) is seen on its bearing: turns do not
     # add to its travel (docs/perception.md, Too-close bearings).
     memory_too_close_bearings: true

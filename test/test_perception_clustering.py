@@ -4,7 +4,7 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 from sklearn.cluster import DBSCAN
 
-from dlgp_cbf_ros.perception.clustering import cluster_cells, dbscan_labels
+from dlgp_cbf_ros.perception.clustering import cluster_cells, dbscan_labels, split_shared_clusters
 
 
 def sklearn_labels(points, eps, min_samples):
@@ -68,3 +68,62 @@ def test_large_clusters_and_clusters_at_the_grid_edge_are_skipped_and_strays_are
     assert clusters.members == []
     assert sorted(len(group) for group in clusters.skipped) == [4, 40]
     assert list(clusters.noise) == [44]
+
+
+def two_discs_of_cells(separation, cell=0.1, radius=0.25):
+    """Cell centres of two discs ``separation`` [m] apart along x, one cluster."""
+    axis = np.arange(-1.0, 1.0 + separation, cell)
+    grid = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
+    near = ((np.hypot(grid[:, 0], grid[:, 1]) <= radius)
+            | (np.hypot(grid[:, 0] - separation, grid[:, 1]) <= radius))
+    centres = grid[near]
+    return centres, [np.arange(len(centres))]
+
+
+def test_a_cluster_claimed_by_two_tracks_one_moving_is_split_between_them():
+    centres, members = two_discs_of_cells(0.6)
+    predicted = np.array([[0.0, 0.0], [0.6, 0.0]])
+    axes = np.array([[0.25, 0.25], [0.25, 0.25]])
+    parts, split = split_shared_clusters(centres, members, predicted, axes,
+                                         np.array([True, False]), 4, 0.1)
+    assert split == 1
+    assert [len(part) for part in parts] == [np.sum(centres[:, 0] < 0.3),
+                                             np.sum(centres[:, 0] > 0.3)]
+    np.testing.assert_array_less(centres[parts[0], 0], 0.3)
+    np.testing.assert_array_less(0.3, centres[parts[1], 0])
+
+
+def test_a_shared_cluster_is_left_whole_when_it_cannot_be_two_tracked_obstacles():
+    centres, members = two_discs_of_cells(0.6)
+    axes = np.array([[0.25, 0.25], [0.25, 0.25]])
+    both = np.array([[0.0, 0.0], [0.6, 0.0]])
+
+    def parts_of(predicted, moving=(True, True), semi_axes=axes, min_cells=4):
+        parts, split = split_shared_clusters(centres, members, np.array(predicted),
+                                             np.array(semi_axes), np.array(moving), min_cells,
+                                             0.1)
+        assert (split == 0) == (len(parts) == 1)
+        return len(parts)
+    assert parts_of(both) == 2
+    assert parts_of(both, moving=(False, False)) == 1          # static neighbours
+    assert parts_of([[0.0, 0.0], [0.2, 0.0]]) == 1             # two tracks of one disc
+    assert parts_of([[0.0, 0.0], [0.6, 1.0]]) == 1             # the second claims nothing
+    assert parts_of(both, min_cells=len(centres)) == 1          # parts too small
+    assert parts_of(both[:1], moving=(True,), semi_axes=axes[:1]) == 1
+
+
+def test_each_track_claims_only_the_cluster_nearest_its_prediction():
+    # Two clusters (kept apart by background segmentation, say) 0.9 m apart, each with its own
+    # track. The second track's prediction, between them, reaches into both: were it to claim
+    # the first cluster as well, it would take the first cluster's near half.
+    centres, _ = two_discs_of_cells(0.9)
+    members = [np.flatnonzero(centres[:, 0] < 0.45), np.flatnonzero(centres[:, 0] > 0.45)]
+    predicted = np.array([[-0.3, 0.0], [0.5, 0.0]])
+    axes = np.array([[0.3, 0.25], [0.3, 0.3]])
+    _, split_alone = split_shared_clusters(centres, members[:1], predicted, axes,
+                                           np.array([True, True]), 4, 0.1)
+    assert split_alone == 1
+    parts, split = split_shared_clusters(centres, members, predicted, axes,
+                                         np.array([True, True]), 4, 0.1)
+    assert split == 0
+    assert [part.tolist() for part in parts] == [member.tolist() for member in members]

@@ -815,6 +815,45 @@ def test_cut_silhouettes_follow_a_mover_that_turns_back_while_straddling_the_min
     assert max(error for _, error in coasting) > 0.15
 
 
+# A robot drives slowly towards a mover crossing in front of it, then speeds up (poses every
+# 0.5 s, from a closed-loop crowd run, crowds_0_059). The 0.44 m/s mover turns back at its
+# waypoint as its near side enters the 0.9 m blind zone: the last partial views catch the
+# filter's estimate passing through zero (0.08 m/s), and the mover walks back unseen towards
+# the robot's path.
+CROSSING_ROBOT = ((4.0, -1.25, 2.74, -1.57), (4.5, -1.24, 2.46, -1.47), (5.0, -1.22, 2.31, -1.40),
+                  (5.5, -1.21, 2.23, -1.49), (6.0, -1.21, 2.17, -1.80), (6.5, -1.24, 2.09, -2.01),
+                  (7.0, -1.30, 1.97, -1.95), (7.5, -1.40, 1.70, -1.93), (8.0, -1.47, 1.40, -1.67))
+CROSSER = TurningCircle((-3.578, 0.297), 0.241, (0.4203, 0.1198), turn_time=6.8)
+
+
+def crosser_errors(peak_speed, seed=0):
+    """(t, distance [m] from CROSSER to the nearest moving track) after its turn."""
+    times, *pose_columns = np.array(CROSSING_ROBOT).T
+    scenes = [(t, tuple(np.interp(t, times, column) for column in pose_columns),
+               [CROSSER, Wall((-4.0, -3.0), (4.0, -3.0))])
+              for t in np.round(np.arange(times[0], times[-1] + 1e-9, PERIOD), 1)]
+    params = PerceptionParams(memory=MemoryParams(silhouette_peak_speed=peak_speed))
+    errors = []
+    for t, _, result in run(scenes, params, fill=-math.inf, seed=seed):
+        truth = CROSSER.centre(t)
+        if t >= CROSSER.turn_time:
+            errors.append((t, min((math.hypot(track.x - truth[0], track.y - truth[1])
+                                   for track in result.memory.tracks
+                                   if math.hypot(track.vx, track.vy) > 0.0), default=math.inf)))
+    return errors
+
+
+def test_peak_speed_silhouettes_follow_a_mover_that_turns_back_as_it_goes_blind():
+    # Range noise decides which of the last views the filter gets, hence five seeds.
+    followed = [max(error for _, error in crosser_errors(True, seed)) for seed in range(5)]
+    coasting = [max(error for _, error in crosser_errors(False, seed)) for seed in range(5)]
+    assert max(followed) < 0.25
+    # With the gate of the estimated speed the silhouettes are refused from the second scan
+    # after the turn (in most runs): the track stays where the mover turned while the mover
+    # walks back.
+    assert sum(error > 0.4 for error in coasting) >= 3
+
+
 def test_silhouettes_change_nothing_when_the_driver_drops_too_close_returns():
     followed = turn_back_in_blind_zone(PerceptionParams(), math.inf)
     coasting = turn_back_in_blind_zone(

@@ -84,10 +84,12 @@ def test_tracks_do_not_jump_onto_the_merged_cluster_of_a_passing_obstacle():
     # A circle at 0.5 m/s passes 0.25 m beside a static one: for about 2 s DBSCAN merges them
     # into one cluster (without background segmentation, which keeps them apart). Neither
     # track may take that cluster's centre (it did, within d_max, and the static obstacle got a
-    # velocity of about 1 m/s); the merged cluster gets its own track.
+    # velocity of about 1 m/s); the merged cluster gets its own track. (Splitting shared
+    # clusters between the two tracks, on by default, would not merge them at all.)
     still = Circle((3.0, 0.0), 0.35)
     passer = Circle((1.0, 0.9), 0.3, (0.5, 0.0))
-    unsegmented = PerceptionParams(memory=MemoryParams(background_age=0.0))
+    unsegmented = PerceptionParams(memory=MemoryParams(background_age=0.0),
+                                   split_shared_clusters=False)
     scenes = list(drive([still, passer], duration=7.0, params=unsegmented, path=standing))
     assert sum(result.status.clusters == 1 for _, result in scenes) > 10
     segmented = list(drive([still, passer], duration=7.0, path=standing))
@@ -355,3 +357,56 @@ def test_partly_hidden_views_after_a_turn_back_do_not_extrapolate_the_turn(const
         assert max(speeds[23:]) < 0.35
     else:
         assert max(speeds[23:]) > 0.5
+
+
+def movers_passing_each_other(split, gap, speed, seed=0, radius=0.25, distance=3.0):
+    """Share of scans within 1 s of the meeting in which both movers are tracked.
+
+    Two circles walk towards each other along x in lanes ``gap`` [m] apart (surface to surface)
+    at ``speed`` [m/s] and meet 3 s in, ``distance`` [m] ahead of a standing robot that looks
+    along the lanes (a corridor). A mover is tracked if a track (measured or coasting) is within
+    0.15 m of its centre and 0.25 m/s of its velocity. ``split``: ``split_shared_clusters``.
+    """
+    rng = np.random.default_rng(seed)
+    pipeline = PerceptionPipeline(PerceptionParams(split_shared_clusters=split))
+    lane = radius + gap / 2.0
+    movers = (Circle((distance - 3.0 * speed, lane), radius, (speed, 0.0)),
+              Circle((distance + 3.0 * speed, -lane), radius, (-speed, 0.0)))
+    tracked = []
+    for step in range(60):
+        t = step * PERIOD
+        result = pipeline.process(render(movers, standing(t), t, rng), beam_angles(),
+                                  standing(t), t, RANGE_MIN, RANGE_MAX)
+        if abs(t - 3.0) <= 1.0 + 1e-9:
+            tracked.append(all(
+                any(math.hypot(track.x - mover.centre(t)[0], track.y - mover.centre(t)[1]) < 0.15
+                    and math.hypot(track.vx - speed * np.sign(mover.velocity[0]), track.vy) < 0.25
+                    for track in result.memory.tracks)
+                for mover in movers))
+    return float(np.mean(tracked))
+
+
+@pytest.mark.parametrize('gap, speed', [(0.1, 0.3), (0.2, 0.5), (0.3, 0.5)])
+def test_two_movers_passing_within_the_cluster_radius_stay_two_tracks_with_split_clusters(
+        gap, speed):
+    # While they pass DBSCAN (eps 0.5 m) joins them: without the split the merged cluster gets
+    # a track of its own, static between the two lanes, which stays behind after they part.
+    assert movers_passing_each_other(False, gap, speed) <= 0.8
+    assert movers_passing_each_other(True, gap, speed) >= 0.95
+
+
+def test_peak_speed_is_the_fastest_estimate_of_the_last_views_however_long_unseen():
+    tracker = Tracker(TrackerParams(coast_time=5.0))
+    # 0.5 m/s for 2 s, then stopping over 1 s, then unseen (coasting) for 2 s.
+    x = 0.0
+    for frame in range(30):
+        x += PERIOD * (0.5 if frame < 20 else 0.5 * (30 - frame) / 10)
+        (track,) = tracker.step([measurement(0.3, 0.3, 0.0, centre=(x, 0.0))],
+                                PERIOD if frame else None)
+    for _ in range(20):
+        tracker.step([], PERIOD)
+    assert track.unseen_time == pytest.approx(2.0)
+    speed = math.hypot(*track.filter.velocity)
+    assert track.peak_speed(1.0) > speed + 0.2
+    assert track.peak_speed(1.0) == pytest.approx(max(s for t, s in track.speeds if t >= 1.9))
+    assert track.peak_speed(3.0) >= track.peak_speed(1.0)

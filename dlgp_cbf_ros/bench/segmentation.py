@@ -6,13 +6,16 @@ The robot drives at 0.5 m/s for 30 s down a 4.8 m wide corridor of the simulator
 own 0.9 m minimum range) while four people (r 0.25 m, 0.3-0.6 m/s, with and against the robot)
 walk along its walls, 0.15-0.35 m from them (surface to surface: within DBSCAN's 0.5 m), two of
 them past a post 0.3 m from their lane; two more posts stand alone by the route. The
-same scans and poses go through two pipelines (memory on in all):
+same scans and poses go through five pipelines (memory on in all):
 
 - ``off``: one clustering of every cell (``background_age`` 0, as published);
 - ``age 1 s``: background segmentation (``background_age`` 1 s, the default,
   :mod:`~dlgp_cbf_ros.perception.segmentation`);
 - ``age 1 s + newcomers``: the same with ``newcomer_cells`` (off by default): cells occupied
-  where the previous scan saw free space do not take background from what they touch.
+  where the previous scan saw free space do not take background from what they touch;
+- ``off + split clusters`` and ``age 1 s + split clusters``: ``split_shared_clusters`` (off by
+  default) without and with segmentation: a cluster holding two confirmed tracks' predictions,
+  one moving (a person passing a post), is split between them.
 
 What the barrier reads is the velocity of each occupied cell of this scan (``cell_velocities``),
 so that is what is scored. Each cell is given to the obstacle whose surface is nearest (within
@@ -84,9 +87,14 @@ VELOCITY_TOLERANCE = 0.2    # [m/s]
 SETTLE = 1.0            # [s] after a mover is first in view
 
 CONFIGURATIONS = (
-    ('off', MemoryParams(background_age=0.0)),
-    ('age 1 s', MemoryParams(background_age=1.0)),
-    ('age 1 s + newcomers', MemoryParams(background_age=1.0, newcomer_cells=True)),
+    ('off', PerceptionParams(memory=MemoryParams(background_age=0.0))),
+    ('age 1 s', PerceptionParams(memory=MemoryParams(background_age=1.0))),
+    ('age 1 s + newcomers',
+     PerceptionParams(memory=MemoryParams(background_age=1.0, newcomer_cells=True))),
+    ('off + split clusters', PerceptionParams(memory=MemoryParams(background_age=0.0),
+                                              split_shared_clusters=True)),
+    ('age 1 s + split clusters', PerceptionParams(memory=MemoryParams(background_age=1.0),
+                                                  split_shared_clusters=True)),
 )
 
 
@@ -113,8 +121,7 @@ def run(seed):
     """Drive the corridor once; every scan through each configuration. Returns the records."""
     world = world_from_dict(CORRIDOR)
     simulator = Simulator(world, seed=seed)
-    pipelines = [(name, PerceptionPipeline(PerceptionParams(memory=memory)))
-                 for name, memory in CONFIGURATIONS]
+    pipelines = [(name, PerceptionPipeline(params)) for name, params in CONFIGURATIONS]
     records = {name: {'mover': [], 'static': [], 'cost': [], 'first_seen': {}}
                for name, _ in CONFIGURATIONS}
     try:

@@ -63,6 +63,10 @@ PARAMETERS = (
               'untracked obstacles', 0.1, 100.0, unit='m'),
     ParamSpec('max_cluster_cells', 500, 'clusters with more cells stay untracked obstacles',
               1, 1000000),
+    ParamSpec('split_shared_clusters', True, 'a cluster holding the predicted centres of two '
+              'confirmed tracks, one of them moving, is split between them before it is '
+              'measured (two people passing within cluster_eps stay two tracks; false: as '
+              'published)'),
     ParamSpec('max_frame_gap', 1.0, 'a longer time between scans resets the tracks', 0.01,
               100.0, unit='s'),
     ParamSpec('min_semi_axis', 0.05, 'lower bound of ellipse semi-axes', 0.001, 1.0, unit='m'),
@@ -180,6 +184,10 @@ PARAMETERS = (
               'too-close beams whose two edge beams return from the mover itself (it straddles '
               'the minimum range) also corrects its track, by the circle of its radius through '
               'the two returns'),
+    ParamSpec('memory_silhouette_peak_speed', False, 'with memory_blind_silhouettes, a '
+              'silhouette may lie off the prediction by a turn back at the largest speed the '
+              'track was estimated at over its last velocity_window of views, not only at its '
+              'current estimate (a mover turning back at the edge of the blind zone)'),
     ParamSpec('memory_too_close_bearings', True, 'a remembered cell in the blind zone every '
               'beam through which reads too close (-inf, REP-117) is seen on its bearing: the '
               "robot's turns do not add to its travel, only its path does (no effect with a "
@@ -262,6 +270,7 @@ def pipeline_params(values):
                               frontier_blind_only=values.memory_frontier_blind_only,
                               blind_silhouettes=values.memory_blind_silhouettes,
                               cut_silhouettes=values.memory_cut_silhouettes,
+                              silhouette_peak_speed=values.memory_silhouette_peak_speed,
                               too_close_bearings=values.memory_too_close_bearings,
                               too_close_shadows=values.memory_too_close_shadows)
     return PerceptionParams(
@@ -284,7 +293,8 @@ def pipeline_params(values):
                 values.jerk_noise_density, values.shape_noise_density,
                 values.theta_noise_density, values.position_noise, values.axis_noise,
                 values.theta_noise, values.initial_speed_std, values.initial_accel_std)),
-        memory=memory, cell_points=values.cell_points)
+        memory=memory, cell_points=values.cell_points,
+        split_shared_clusters=values.split_shared_clusters)
 
 
 def grid_message(header, geometry, values):

@@ -148,3 +148,81 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior, gr
                or high[1] > interior[3])
         (skipped if too_large or cut else members).append(group)
     return Clusters(members, skipped, noise)
+
+
+def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_cells, cell):
+    """Split each cluster that holds two tracked obstacles, one of them moving.
+
+    DBSCAN joins obstacles less than its radius apart: two people passing each other, or a
+    person passing a tracked pillar, become one cluster whose bounding ellipse belongs to
+    neither, and whose track takes the velocity of neither. Tracks confirmed before they met
+    say where each one is now. A track *claims* the cluster nearest its predicted centre if
+    one of the cluster's cells is within its predicted major semi-axis plus one cell
+    (``cell``) of that centre. A cluster claimed by two or more tracks, at least one reported
+    moving, is split among its claimants unless one's predicted centre lies within the
+    other's predicted minor semi-axis (two tracks of one obstacle: it is not cut in half).
+    Each cell goes to the claimant whose predicted outline, taken as a circle of radius
+    ``sqrt(a b)``, is nearest. If a part would have fewer than ``min_cells``
+    cells the cluster is left whole.
+
+    Parameters
+    ----------
+    centres : numpy.ndarray, shape (N, 2)
+        Occupied cell centres [m].
+    members : list of numpy.ndarray
+        Indices into ``centres`` of each cluster (:attr:`Clusters.members`).
+    predicted : numpy.ndarray, shape (T, 2)
+        Confirmed tracks' predicted centres [m].
+    semi_axes : numpy.ndarray, shape (T, 2)
+        Their predicted semi-axes ``(a, b)``, ``a >= b > 0`` [m].
+    moving : numpy.ndarray, shape (T,), bool
+        Whether each track is reported moving.
+    min_cells : int
+        Fewest cells of a part (DBSCAN's ``min_samples``).
+    cell : float
+        Grid cell edge [m].
+
+    Returns
+    -------
+    parts : list of numpy.ndarray
+        The clusters, in their order, a split one replaced by its parts in the order of its
+        claimants.
+    split : int
+        How many clusters were split.
+    """
+    if len(predicted) < 2 or len(members) == 0:
+        return list(members), 0
+    gaps = np.full((len(predicted), len(members)), np.inf)
+    for index, cluster in enumerate(members):
+        offsets = centres[cluster][None, :, :] - predicted[:, None, :]
+        gaps[:, index] = np.min(np.hypot(offsets[..., 0], offsets[..., 1]), axis=1)
+    nearest = np.argmin(gaps, axis=1)
+    claims = gaps[np.arange(len(predicted)), nearest] <= semi_axes[:, 0] + cell
+    parts, split = [], 0
+    for index, cluster in enumerate(members):
+        claimants = np.flatnonzero(claims & (nearest == index))
+        pieces = _pieces(centres[cluster], predicted[claimants], semi_axes[claimants],
+                         min_cells) if len(claimants) >= 2 and moving[claimants].any() else None
+        if pieces is None:
+            parts.append(cluster)
+            continue
+        parts.extend(cluster[piece] for piece in pieces)
+        split += 1
+    return parts, split
+
+
+def _pieces(points, predicted, semi_axes, min_cells):
+    """Return the indices into ``points`` of each claimant's part, or None to refuse the split."""
+    apart = np.hypot(*(predicted[:, None, :] - predicted[None, :, :]).transpose(2, 0, 1))
+    minor = semi_axes[:, 1]
+    np.fill_diagonal(apart, np.inf)
+    if np.any(apart <= np.maximum(minor[:, None], minor[None, :])):
+        return None
+    offsets = points[:, None, :] - predicted[None, :, :]
+    outline_gap = (np.hypot(offsets[..., 0], offsets[..., 1])
+                   - np.sqrt(semi_axes[:, 0] * semi_axes[:, 1])[None, :])
+    owner = np.argmin(outline_gap, axis=1)
+    pieces = [np.flatnonzero(owner == claimant) for claimant in range(len(predicted))]
+    if min(len(piece) for piece in pieces) < min_cells:
+        return None
+    return pieces

@@ -206,6 +206,13 @@ class MemoryParams:
         the circle itself (a mover straddling ``range_min``) also corrects its track, by the
         circle of the track's radius through the two returns
         (:func:`~dlgp_cbf_ros.perception.silhouettes.cut_silhouette_centre`).
+    silhouette_peak_speed : bool
+        With ``blind_silhouettes``: False, a silhouette may lie off the prediction by a turn back
+        at the track's estimated speed within the scan period. True: at the largest speed it
+        was estimated at over its last ``TrackerParams.velocity_window`` of views
+        (:meth:`~dlgp_cbf_ros.perception.tracking.Track.peak_speed`), since a mover seen
+        slowing to turn back at the edge of the blind zone has an estimate that is still
+        passing through zero while it already walks back at its speed.
     too_close_bearings : bool
         A blind cell every beam through which reads too close (-inf) is seen on its bearing:
         the scan's turn does not add to its travel, only the path does (module docstring).
@@ -232,6 +239,7 @@ class MemoryParams:
     frontier_blind_only: bool = False
     blind_silhouettes: bool = True
     cut_silhouettes: bool = True
+    silhouette_peak_speed: bool = False
     too_close_bearings: bool = True
     too_close_shadows: bool = True
 

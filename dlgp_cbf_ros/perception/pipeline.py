@@ -14,7 +14,7 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dlgp_cbf_ros.perception.clustering import cluster_cells
+from dlgp_cbf_ros.perception.clustering import cluster_cells, split_shared_clusters
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
 from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, round_parts,
                                                  ShapeParams)
@@ -85,6 +85,12 @@ class PerceptionParams:
         What ``obstacle_cells`` reports per occupied cell: the mean of the returns in it, or
         its centre (the paper's cells; up to half a cell off the surface). Clustering and the
         ellipses always use the centres.
+    split_shared_clusters : bool
+        False: published behaviour (the ``paper`` profile). True: a cluster that holds the
+        predicted centres of two confirmed tracks, one of them moving, is split between them
+        before it is measured
+        (:func:`~dlgp_cbf_ros.perception.clustering.split_shared_clusters`): two people
+        passing each other within DBSCAN's radius stay two tracks.
     """
 
     resolution: float = 0.1
@@ -100,6 +106,7 @@ class PerceptionParams:
     tracker: TrackerParams = field(default_factory=TrackerParams)
     memory: MemoryParams = field(default_factory=MemoryParams)
     cell_points: str = 'mean_return'
+    split_shared_clusters: bool = True
 
 
 @dataclass(frozen=True)
@@ -292,15 +299,21 @@ class PerceptionPipeline:
                                       self.memory.newcomers(geometry, occupancy.cells))
         clusters = cluster_cells(occupancy.centres, p.cluster_eps, p.cluster_min_samples,
                                  p.max_cluster_extent, p.max_cluster_cells, interior, groups)
+        self.tracker.predict(dt)
+        cluster_members = clusters.members
+        if p.split_shared_clusters:
+            cluster_members, _ = split_shared_clusters(
+                occupancy.centres, cluster_members, *self.tracker.predicted_claims(),
+                p.cluster_min_samples, p.resolution)
         cell_cluster = np.full(len(occupancy.cells), -1, dtype=np.int64)
-        for index, members in enumerate(clusters.members):
+        for index, members in enumerate(cluster_members):
             cell_cluster[members] = index
         inside = occupancy.point_cell >= 0
         point_cluster = np.full(len(endpoints.points), -1, dtype=np.int64)
         point_cluster[inside] = cell_cluster[occupancy.point_cell[inside]]
         ranges = np.asarray(ranges, dtype=float)
         measurements = []
-        for index, members in enumerate(clusters.members):
+        for index, members in enumerate(cluster_members):
             in_cluster = point_cluster == index
             occluded = is_occluded(ranges, endpoints.beams[in_cluster], p.occlusion_margin,
                                    range_min)
@@ -309,8 +322,8 @@ class PerceptionPipeline:
                                                 endpoints.sensor_xy, p.shape, occluded))
         background = None
         if groups is not None and p.memory.hidden_skip_background:
-            background = [bool(np.any(groups[members])) for members in clusters.members]
-        assigned = self.tracker.step(measurements, dt, background)
+            background = [bool(np.any(groups[members])) for members in cluster_members]
+        assigned = self.tracker.associate(measurements, background)
         if self.tracker.limit_reached:
             reasons.append(f'track limit {p.tracker.max_tracks} reached: obstacles untracked')
 
@@ -320,7 +333,7 @@ class PerceptionPipeline:
         round_static = []       # circle measurements of confirmed static tracks
         parts = {}              # this scan's self._parts
         for index, (members, track, measurement) in enumerate(
-                zip(clusters.members, assigned, measurements)):
+                zip(cluster_members, assigned, measurements)):
             if track is None or not track.confirmed(p.tracker.confirm_hits):
                 continue
             estimate = self.tracker.estimate(track)
@@ -348,7 +361,7 @@ class PerceptionPipeline:
             memory, counts = self._remember(free_space, pose, stamp, occupancy, velocities,
                                             track_ids, tracks, round_static)
         status = PerceptionStatus(bool(reasons), tuple(reasons), len(endpoints.points),
-                                  endpoints.dropped, len(clusters.members),
+                                  endpoints.dropped, len(cluster_members),
                                   len(clusters.skipped), len(tracks), *counts)
         return PerceptionResult(stamp, geometry, occupancy.as_array(), occupancy.centres,
                                 self._cell_points(occupancy), velocities, track_ids, tracks,
@@ -417,7 +430,10 @@ class PerceptionPipeline:
             predicted = track.filter.centre
             # The filter models smooth motion; a mover may turn back between two scans, which
             # moves it up to twice its speed times the scan period off the prediction.
-            turn = (2.0 * math.hypot(*track.filter.velocity) * dt) ** 2
+            speed = math.hypot(*track.filter.velocity)
+            if self.params.memory.silhouette_peak_speed:
+                speed = max(speed, track.peak_speed(self.params.tracker.velocity_window))
+            turn = (2.0 * speed * dt) ** 2
             # The range test below holds only for half-widths between these (d = rho / sin w);
             # the others are skipped first, with a margin so that the test itself decides.
             widths = ((runs.half_widths > math.asin(rho / (free_space.range_min + rho)) - 1e-9)

@@ -82,7 +82,7 @@ class TrackerParams:
         and is reported, for at most this long [s] and while the standard deviation of its
         predicted centre is at most ``coast_max_std``; ``max_misses`` does not apply. A track
         reported moving coasts on its Kalman prediction; one reported static keeps its place
-        and covariance (see :meth:`Tracker.step`).
+        and covariance (see :meth:`Tracker.predict`).
     coast_max_std : float
         Largest standard deviation (major axis) of a coasting track's predicted centre [m].
     blind_coast_time : float
@@ -198,6 +198,8 @@ class Track:
         # (time, centre (2,), noise (2, 2)) of recent circle fits; bounded in count too, for
         # stamps closer together than any sensor's.
         self.window = deque(maxlen=MAX_WINDOW_SAMPLES)
+        # (time, estimated speed [m/s]) after each update, for peak_speed; bounded as window.
+        self.speeds = deque(maxlen=MAX_WINDOW_SAMPLES)
         self._remember(measurement)
 
     def confirmed(self, confirm_hits):
@@ -244,7 +246,19 @@ class Track:
         """
         self.filter.update(measurement)
 
+    def peak_speed(self, span):
+        """Largest estimated speed [m/s] after the updates of the last ``span`` [s] it was seen.
+
+        ``span`` is counted back from the last update, not from now: a track coasting unseen
+        keeps the peak of the views before it was lost (a mover slowing to turn back keeps the
+        speed it walks at).
+        """
+        last = self.time - self.unseen_time
+        return max((speed for time, speed in self.speeds if time >= last - span - 1e-9),
+                   default=0.0)
+
     def _remember(self, measurement):
+        self.speeds.append((self.time, float(np.hypot(*self.filter.velocity))))
         if measurement.round:
             self.rim_radius = measurement.rim_radius
             ellipse = measurement.ellipse
@@ -304,14 +318,56 @@ class Tracker:
         return None
 
     def step(self, measurements, dt, background=None):
-        """Predict every track by ``dt`` [s], associate, update, create and delete tracks.
+        """Predict every track by ``dt`` [s], then :meth:`associate` ``measurements``.
+
+        ``dt`` is the time since the previous frame [s]; None for the first frame (no
+        prediction). Returns what :meth:`associate` returns.
+        """
+        self.predict(dt)
+        return self.associate(measurements, background)
+
+    def predict(self, dt):
+        """Advance every track to this frame, ``dt`` [s] after the previous one (None: none)."""
+        if dt is None:
+            return
+        p = self.params
+        for track in self.tracks:
+            # A coasting track reported static is a static obstacle until measured again: it
+            # keeps its place and covariance. Propagating its insignificant velocity and the
+            # process noise would widen its gate until it took a neighbour's (or a merged
+            # cluster's) measurement, the jump the Mahalanobis gate exists to prevent.
+            track.predict(dt, propagate=not (p.coast_time > 0.0 and track.misses
+                                             and not track.moving))
+
+    def predicted_claims(self):
+        """Return the confirmed tracks' predicted centres and sizes (to split clusters by).
+
+        Call after :meth:`predict`.
+
+        Returns
+        -------
+        centres : numpy.ndarray, shape (T, 2)
+            Predicted centres [m].
+        semi_axes : numpy.ndarray, shape (T, 2)
+            Predicted major and minor semi-axes ``(a, b)``, bounded below by
+            ``min_semi_axis`` [m].
+        moving : numpy.ndarray, shape (T,), bool
+            Whether each track is reported moving.
+        """
+        confirmed = [track for track in self.tracks
+                     if track.confirmed(self.params.confirm_hits)]
+        ellipses = [track.filter.ellipse(self.params.min_semi_axis) for track in confirmed]
+        return (np.array([[e.cx, e.cy] for e in ellipses]).reshape(-1, 2),
+                np.array([[e.a, e.b] for e in ellipses]).reshape(-1, 2),
+                np.array([track.moving for track in confirmed], dtype=bool))
+
+    def associate(self, measurements, background=None):
+        """Associate this frame's measurements with the predicted tracks, update, create, delete.
 
         Parameters
         ----------
         measurements : list of Measurement
             This frame's obstacles.
-        dt : float
-            Time since the previous frame [s]; None for the first frame (no prediction).
         background : sequence of bool, optional
             Per measurement, whether it is of background cells (held static for a while,
             :mod:`~dlgp_cbf_ros.perception.segmentation`): a track hidden in the blind zone
@@ -324,14 +380,6 @@ class Tracker:
             The track of each measurement (None if the track limit left it without one).
         """
         p = self.params
-        if dt is not None:
-            for track in self.tracks:
-                # A coasting track reported static is a static obstacle until measured again: it
-                # keeps its place and covariance. Propagating its insignificant velocity and the
-                # process noise would widen its gate until it took a neighbour's (or a merged
-                # cluster's) measurement, the jump the Mahalanobis gate exists to prevent.
-                track.predict(dt, propagate=not (p.coast_time > 0.0 and track.misses
-                                                 and not track.moving))
         assigned = [None] * len(measurements)
         matched_tracks = set()
         if self.tracks and measurements:

@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    split_shared_clusters: true
