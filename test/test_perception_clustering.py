@@ -107,6 +107,8 @@ def test_a_shared_cluster_is_left_whole_when_it_cannot_be_two_tracked_obstacles(
     assert parts_of(both) == 2
     assert parts_of(both, moving=(False, False)) == 1          # static neighbours
     assert parts_of([[0.0, 0.0], [0.2, 0.0]]) == 1             # two tracks of one disc
+    # Two elongated tracks of parts of one wall, 0.4 m apart along it (outlines 0.5 m).
+    assert parts_of([[0.1, 0.0], [0.5, 0.0]], semi_axes=[[1.6, 0.16], [1.6, 0.16]]) == 1
     assert parts_of([[0.0, 0.0], [0.6, 1.0]]) == 1             # the second claims nothing
     assert parts_of(both, min_cells=len(centres)) == 1          # parts too small
     assert parts_of(both[:1], moving=(True,), semi_axes=axes[:1]) == 1

@@ -159,11 +159,12 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
     say where each one is now. A track *claims* the cluster nearest its predicted centre if
     one of the cluster's cells is within its predicted major semi-axis plus one cell
     (``cell``) of that centre. A cluster claimed by two or more tracks, at least one reported
-    moving, is split among its claimants unless one's predicted centre lies within the
-    other's predicted minor semi-axis (two tracks of one obstacle: it is not cut in half).
-    Each cell goes to the claimant whose predicted outline, taken as a circle of radius
-    ``sqrt(a b)``, is nearest. If a part would have fewer than ``min_cells``
-    cells the cluster is left whole.
+    moving, is split among its claimants. Each claimant's predicted outline is taken as a circle
+    of radius ``sqrt(a b)``, and each cell goes to the claimant whose outline is nearest. The
+    cluster is left whole if one claimant's predicted centre lies inside another's outline:
+    two tracks of one obstacle (a duplicate, or two parts of a wall seen growing, whose
+    centres drift and can look moving) are not cut in half; nor is it if a part would have
+    fewer than ``min_cells`` cells.
 
     Parameters
     ----------
@@ -214,13 +215,12 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
 def _pieces(points, predicted, semi_axes, min_cells):
     """Return the indices into ``points`` of each claimant's part, or None to refuse the split."""
     apart = np.hypot(*(predicted[:, None, :] - predicted[None, :, :]).transpose(2, 0, 1))
-    minor = semi_axes[:, 1]
+    outline = np.sqrt(semi_axes[:, 0] * semi_axes[:, 1])
     np.fill_diagonal(apart, np.inf)
-    if np.any(apart <= np.maximum(minor[:, None], minor[None, :])):
+    if np.any(apart <= np.maximum(outline[:, None], outline[None, :])):
         return None
     offsets = points[:, None, :] - predicted[None, :, :]
-    outline_gap = (np.hypot(offsets[..., 0], offsets[..., 1])
-                   - np.sqrt(semi_axes[:, 0] * semi_axes[:, 1])[None, :])
+    outline_gap = np.hypot(offsets[..., 0], offsets[..., 1]) - outline[None, :]
     owner = np.argmin(outline_gap, axis=1)
     pieces = [np.flatnonzero(owner == claimant) for claimant in range(len(predicted))]
     if min(len(piece) for piece in pieces) < min_cells:
