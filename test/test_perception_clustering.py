@@ -83,7 +83,7 @@ def two_discs_of_cells(separation, cell=0.1, radius=0.25):
 def test_a_cluster_claimed_by_two_tracks_one_moving_is_split_between_them():
     centres, members = two_discs_of_cells(0.6)
     predicted = np.array([[0.0, 0.0], [0.6, 0.0]])
-    axes = np.array([[0.25, 0.25], [0.25, 0.25]])
+    axes = np.array([[0.25, 0.25, 0.0], [0.25, 0.25, 0.0]])
     parts, split = split_shared_clusters(centres, members, predicted, axes,
                                          np.array([True, False]), 4, 0.1)
     assert split == 1
@@ -95,23 +95,25 @@ def test_a_cluster_claimed_by_two_tracks_one_moving_is_split_between_them():
 
 def test_a_shared_cluster_is_left_whole_when_it_cannot_be_two_tracked_obstacles():
     centres, members = two_discs_of_cells(0.6)
-    axes = np.array([[0.25, 0.25], [0.25, 0.25]])
+    axes = np.array([[0.25, 0.25, 0.0], [0.25, 0.25, 0.0]])
     both = np.array([[0.0, 0.0], [0.6, 0.0]])
 
-    def parts_of(predicted, moving=(True, True), semi_axes=axes, min_cells=4):
+    def parts_of(predicted, moving=(True, True), ellipses=axes, min_cells=4):
         parts, split = split_shared_clusters(centres, members, np.array(predicted),
-                                             np.array(semi_axes), np.array(moving), min_cells,
+                                             np.array(ellipses), np.array(moving), min_cells,
                                              0.1)
         assert (split == 0) == (len(parts) == 1)
         return len(parts)
     assert parts_of(both) == 2
     assert parts_of(both, moving=(False, False)) == 1          # static neighbours
     assert parts_of([[0.0, 0.0], [0.2, 0.0]]) == 1             # two tracks of one disc
-    # Two elongated tracks of parts of one wall, 0.4 m apart along it (outlines 0.5 m).
-    assert parts_of([[0.1, 0.0], [0.5, 0.0]], semi_axes=[[1.6, 0.16], [1.6, 0.16]]) == 1
+    # Two elongated tracks of parts of one wall, 0.45 m apart along it.
+    wall_parts = [[1.7, 0.08, 0.3], [1.7, 0.08, 0.3]]
+    along_wall = [[0.1, 0.0], [0.1 + 0.45 * np.cos(0.3), 0.45 * np.sin(0.3)]]
+    assert parts_of(along_wall, ellipses=wall_parts) == 1
     assert parts_of([[0.0, 0.0], [0.6, 1.0]]) == 1             # the second claims nothing
     assert parts_of(both, min_cells=len(centres)) == 1          # parts too small
-    assert parts_of(both[:1], moving=(True,), semi_axes=axes[:1]) == 1
+    assert parts_of(both[:1], moving=(True,), ellipses=axes[:1]) == 1
 
 
 def test_each_track_claims_only_the_cluster_nearest_its_prediction():
@@ -121,7 +123,7 @@ def test_each_track_claims_only_the_cluster_nearest_its_prediction():
     centres, _ = two_discs_of_cells(0.9)
     members = [np.flatnonzero(centres[:, 0] < 0.45), np.flatnonzero(centres[:, 0] > 0.45)]
     predicted = np.array([[-0.3, 0.0], [0.5, 0.0]])
-    axes = np.array([[0.3, 0.25], [0.3, 0.3]])
+    axes = np.array([[0.3, 0.25, 0.0], [0.3, 0.3, 0.0]])
     _, split_alone = split_shared_clusters(centres, members[:1], predicted, axes,
                                            np.array([True, True]), 4, 0.1)
     assert split_alone == 1

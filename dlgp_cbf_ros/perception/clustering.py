@@ -150,7 +150,7 @@ def cluster_cells(centres, eps, min_samples, max_extent, max_cells, interior, gr
     return Clusters(members, skipped, noise)
 
 
-def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_cells, cell):
+def split_shared_clusters(centres, members, predicted, ellipses, moving, min_cells, cell):
     """Split each cluster that holds two tracked obstacles, one of them moving.
 
     DBSCAN joins obstacles less than its radius apart: two people passing each other, or a
@@ -159,12 +159,12 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
     say where each one is now. A track *claims* the cluster nearest its predicted centre if
     one of the cluster's cells is within its predicted major semi-axis plus one cell
     (``cell``) of that centre. A cluster claimed by two or more tracks, at least one reported
-    moving, is split among its claimants. Each claimant's predicted outline is taken as a circle
-    of radius ``sqrt(a b)``, and each cell goes to the claimant whose outline is nearest. The
-    cluster is left whole if one claimant's predicted centre lies inside another's outline:
-    two tracks of one obstacle (a duplicate, or two parts of a wall seen growing, whose
-    centres drift and can look moving) are not cut in half; nor is it if a part would have
-    fewer than ``min_cells`` cells.
+    moving, is split among its claimants: each cell goes to the claimant whose predicted
+    outline, taken as a circle of radius ``sqrt(a b)``, is nearest. The cluster is left whole
+    if one claimant's predicted centre lies inside another's predicted ellipse: two tracks of
+    one obstacle (a duplicate, or two parts of a wall seen growing, whose centres drift along
+    it and can look moving) are not cut apart; nor is it if a part would have fewer than
+    ``min_cells`` cells.
 
     Parameters
     ----------
@@ -174,8 +174,9 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
         Indices into ``centres`` of each cluster (:attr:`Clusters.members`).
     predicted : numpy.ndarray, shape (T, 2)
         Confirmed tracks' predicted centres [m].
-    semi_axes : numpy.ndarray, shape (T, 2)
-        Their predicted semi-axes ``(a, b)``, ``a >= b > 0`` [m].
+    ellipses : numpy.ndarray, shape (T, 3)
+        Their predicted semi-axes and orientation ``(a, b, theta)``, ``a >= b > 0`` [m, m,
+        rad].
     moving : numpy.ndarray, shape (T,), bool
         Whether each track is reported moving.
     min_cells : int
@@ -198,11 +199,11 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
         offsets = centres[cluster][None, :, :] - predicted[:, None, :]
         gaps[:, index] = np.min(np.hypot(offsets[..., 0], offsets[..., 1]), axis=1)
     nearest = np.argmin(gaps, axis=1)
-    claims = gaps[np.arange(len(predicted)), nearest] <= semi_axes[:, 0] + cell
+    claims = gaps[np.arange(len(predicted)), nearest] <= ellipses[:, 0] + cell
     parts, split = [], 0
     for index, cluster in enumerate(members):
         claimants = np.flatnonzero(claims & (nearest == index))
-        pieces = _pieces(centres[cluster], predicted[claimants], semi_axes[claimants],
+        pieces = _pieces(centres[cluster], predicted[claimants], ellipses[claimants],
                          min_cells) if len(claimants) >= 2 and moving[claimants].any() else None
         if pieces is None:
             parts.append(cluster)
@@ -212,13 +213,19 @@ def split_shared_clusters(centres, members, predicted, semi_axes, moving, min_ce
     return parts, split
 
 
-def _pieces(points, predicted, semi_axes, min_cells):
+def _pieces(points, predicted, ellipses, min_cells):
     """Return the indices into ``points`` of each claimant's part, or None to refuse the split."""
-    apart = np.hypot(*(predicted[:, None, :] - predicted[None, :, :]).transpose(2, 0, 1))
-    outline = np.sqrt(semi_axes[:, 0] * semi_axes[:, 1])
-    np.fill_diagonal(apart, np.inf)
-    if np.any(apart <= np.maximum(outline[:, None], outline[None, :])):
+    a, b, theta = ellipses.T
+    # Row i, column j: claimant j's centre in claimant i's axes.
+    offsets = predicted[None, :, :] - predicted[:, None, :]
+    cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    along = offsets[..., 0] * cos + offsets[..., 1] * sin
+    across = offsets[..., 1] * cos - offsets[..., 0] * sin
+    inside = (along / a[:, None]) ** 2 + (across / b[:, None]) ** 2 <= 1.0
+    np.fill_diagonal(inside, False)
+    if np.any(inside):
         return None
+    outline = np.sqrt(a * b)
     offsets = points[:, None, :] - predicted[None, :, :]
     outline_gap = np.hypot(offsets[..., 0], offsets[..., 1]) - outline[None, :]
     owner = np.argmin(outline_gap, axis=1)

@@ -348,9 +348,9 @@ class Tracker:
         -------
         centres : numpy.ndarray, shape (T, 2)
             Predicted centres [m].
-        semi_axes : numpy.ndarray, shape (T, 2)
-            Predicted major and minor semi-axes ``(a, b)``, bounded below by
-            ``min_semi_axis`` [m].
+        ellipses : numpy.ndarray, shape (T, 3)
+            Predicted major and minor semi-axes and orientation ``(a, b, theta)``, the axes
+            bounded below by ``min_semi_axis`` [m, m, rad].
         moving : numpy.ndarray, shape (T,), bool
             Whether each track is reported moving.
         """
@@ -358,7 +358,7 @@ class Tracker:
                      if track.confirmed(self.params.confirm_hits)]
         ellipses = [track.filter.ellipse(self.params.min_semi_axis) for track in confirmed]
         return (np.array([[e.cx, e.cy] for e in ellipses]).reshape(-1, 2),
-                np.array([[e.a, e.b] for e in ellipses]).reshape(-1, 2),
+                np.array([[e.a, e.b, e.theta] for e in ellipses]).reshape(-1, 3),
                 np.array([track.moving for track in confirmed], dtype=bool))
 
     def associate(self, measurements, background=None):
