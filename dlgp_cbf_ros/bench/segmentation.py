@@ -13,9 +13,10 @@ same scans and poses go through five pipelines (memory on in all):
   :mod:`~dlgp_cbf_ros.perception.segmentation`);
 - ``age 1 s + newcomers``: the same with ``newcomer_cells`` (off by default): cells occupied
   where the previous scan saw free space do not take background from what they touch;
-- ``off + split clusters`` and ``age 1 s + split clusters``: ``split_shared_clusters`` (off by
-  default) without and with segmentation: a cluster holding two confirmed tracks' predictions,
-  one moving (a person passing a post), is split between them.
+- ``off + split clusters`` and ``age 1 s + split clusters``: ``split_shared_clusters`` (on by
+  default, off in the three above) without and with segmentation: a cluster holding two
+  confirmed tracks' predictions, one moving (a person passing a post), is split between
+  them.
 
 What the barrier reads is the velocity of each occupied cell of this scan (``cell_velocities``),
 so that is what is scored. Each cell is given to the obstacle whose surface is nearest (within
@@ -87,10 +88,13 @@ VELOCITY_TOLERANCE = 0.2    # [m/s]
 SETTLE = 1.0            # [s] after a mover is first in view
 
 CONFIGURATIONS = (
-    ('off', PerceptionParams(memory=MemoryParams(background_age=0.0))),
-    ('age 1 s', PerceptionParams(memory=MemoryParams(background_age=1.0))),
+    ('off', PerceptionParams(memory=MemoryParams(background_age=0.0),
+                             split_shared_clusters=False)),
+    ('age 1 s', PerceptionParams(memory=MemoryParams(background_age=1.0),
+                                 split_shared_clusters=False)),
     ('age 1 s + newcomers',
-     PerceptionParams(memory=MemoryParams(background_age=1.0, newcomer_cells=True))),
+     PerceptionParams(memory=MemoryParams(background_age=1.0, newcomer_cells=True),
+                      split_shared_clusters=False)),
     ('off + split clusters', PerceptionParams(memory=MemoryParams(background_age=0.0),
                                               split_shared_clusters=True)),
     ('age 1 s + split clusters', PerceptionParams(memory=MemoryParams(background_age=1.0),

@@ -192,7 +192,7 @@ def split_shared_clusters(centres, members, predicted, ellipses, moving, min_cel
     split : int
         How many clusters were split.
     """
-    if len(predicted) < 2 or len(members) == 0:
+    if len(predicted) < 2 or len(members) == 0 or not np.any(moving):
         return list(members), 0
     gaps = np.full((len(predicted), len(members)), np.inf)
     for index, cluster in enumerate(members):
