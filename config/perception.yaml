@@ -83,6 +83,7 @@ perception_node:
     # (docs/perception.md, Silhouettes).
     memory_cut_silhouettes: true
     memory_silhouette_peak_speed: false
+    memory_silhouette_renews: false
     # A blind cell whose beams all read too close (-inf) is seen on its bearing: turns do not
     # add to its travel (docs/perception.md, Too-close bearings).
     memory_too_close_bearings: true

@@ -1,6 +1,6 @@
 """Obstacle memory: blind zone, free-space clearing, decay bounds, coasting tracks."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
@@ -852,6 +852,30 @@ def test_peak_speed_silhouettes_follow_a_mover_that_turns_back_as_it_goes_blind(
     # after the turn (in most runs): the track stays where the mover turned while the mover
     # walks back.
     assert sum(error > 0.4 for error in coasting) >= 3
+
+
+def test_renewing_silhouettes_keep_a_hidden_mover_beyond_its_blind_budget():
+    # TURNER is hidden for about 4 s; with a 1.5 s budget it is dropped unless each silhouette
+    # that corrects it restarts the budget.
+    short = MemoryParams(blind_track_timeout=1.5)
+    renewed = turn_back_in_blind_zone(
+        PerceptionParams(memory=replace(short, silhouette_renews=True)), -math.inf)
+    dropped = turn_back_in_blind_zone(PerceptionParams(memory=short), -math.inf)
+    hidden = [(t, memory) for t, memory in renewed
+              if 4.0 <= t <= 8.2 and any(track.unseen_time > 0.0 for track in memory.tracks)]
+    assert hidden[0][0] < 4.5 and hidden[-1][0] > 8.0
+    assert max(track.unseen_time for _, memory in hidden for track in memory.tracks) > 3.0
+    assert all(mover_error(memory, t) < 0.15 for t, memory in hidden)
+    assert all(mover_error(memory, t) == math.inf for t, memory in dropped if 7.0 <= t <= 8.0)
+
+
+def test_renewal_changes_nothing_when_the_driver_drops_too_close_returns():
+    short = MemoryParams(blind_track_timeout=1.5)
+    renewed = turn_back_in_blind_zone(
+        PerceptionParams(memory=replace(short, silhouette_renews=True)), math.inf)
+    plain = turn_back_in_blind_zone(PerceptionParams(memory=short), math.inf)
+    for (_, a), (_, b) in zip(renewed, plain):
+        assert np.array_equal(a.grid, b.grid) and a.tracks == b.tracks
 
 
 def test_silhouettes_change_nothing_when_the_driver_drops_too_close_returns():

@@ -188,6 +188,9 @@ PARAMETERS = (
               'silhouette may lie off the prediction by a turn back at the largest speed the '
               'track was estimated at over its last velocity_window of views, not only at its '
               'current estimate (a mover turning back at the edge of the blind zone)'),
+    ParamSpec('memory_silhouette_renews', False, 'with memory_blind_silhouettes, a silhouette '
+              'that corrects a hidden mover restarts its memory_blind_track_timeout, which then '
+              'bounds the time since its last view or fitting silhouette'),
     ParamSpec('memory_too_close_bearings', True, 'a remembered cell in the blind zone every '
               'beam through which reads too close (-inf, REP-117) is seen on its bearing: the '
               "robot's turns do not add to its travel, only its path does (no effect with a "
@@ -271,6 +274,7 @@ def pipeline_params(values):
                               blind_silhouettes=values.memory_blind_silhouettes,
                               cut_silhouettes=values.memory_cut_silhouettes,
                               silhouette_peak_speed=values.memory_silhouette_peak_speed,
+                              silhouette_renews=values.memory_silhouette_renews,
                               too_close_bearings=values.memory_too_close_bearings,
                               too_close_shadows=values.memory_too_close_shadows)
     return PerceptionParams(

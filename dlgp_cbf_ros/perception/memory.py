@@ -213,6 +213,11 @@ class MemoryParams:
         (:meth:`~dlgp_cbf_ros.perception.tracking.Track.peak_speed`), since a mover seen
         slowing to turn back at the edge of the blind zone has an estimate that is still
         passing through zero while it already walks back at its speed.
+    silhouette_renews : bool
+        With ``blind_silhouettes``: False, a coasting mover followed by its silhouettes is still
+        dropped ``blind_track_timeout`` after its last view. True: a silhouette that corrects it
+        restarts that budget, which then bounds the time since the last view or fitting
+        silhouette (a mover beside a robot jammed in a crowd can stay hidden for longer).
     too_close_bearings : bool
         A blind cell every beam through which reads too close (-inf) is seen on its bearing:
         the scan's turn does not add to its travel, only the path does (module docstring).
@@ -240,6 +245,7 @@ class MemoryParams:
     blind_silhouettes: bool = True
     cut_silhouettes: bool = True
     silhouette_peak_speed: bool = False
+    silhouette_renews: bool = False
     too_close_bearings: bool = True
     too_close_shadows: bool = True
 

@@ -404,7 +404,8 @@ class PerceptionPipeline:
           the centre from its two edge returns instead, off the footprint as above.
 
         Pairs are chosen by minimum total distance (Kuhn-Munkres) and each chosen pair
-        corrects the track's centre (shape unchanged).
+        corrects the track's centre (shape unchanged) and, with ``silhouette_renews``, restarts
+        its blind-zone budget.
         """
         tracker = self.tracker
         if not len(runs.bearings) or dt is None:
@@ -474,7 +475,8 @@ class PerceptionPipeline:
             # The predicted axes: the silhouette measures the centre only.
             track.follow(Measurement(Ellipse(float(centre[0]), float(centre[1]),
                                              *track.filter.axes), True, False, covariance,
-                                     track.rim_radius))
+                                     track.rim_radius),
+                         renew=self.params.memory.silhouette_renews)
 
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)

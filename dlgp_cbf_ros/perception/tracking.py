@@ -88,7 +88,8 @@ class TrackerParams:
     blind_coast_time : float
         0: off. > 0 (perception memory): a coasting track reported moving that the caller
         marked hidden in the sensor's blind zone is deleted only after this long
-        unseen [s], however wide its covariance; from when it was hidden its reported growth
+        unseen [s] (or since a silhouette renewed it, :meth:`Track.follow`), however wide its
+        covariance; from when it was hidden its reported growth
         is frozen and its prediction continues at constant velocity (:meth:`Track.set_hidden`;
         module :mod:`~dlgp_cbf_ros.perception.memory`).
     min_semi_axis : float
@@ -186,6 +187,8 @@ class Track:
         self.misses = 0
         self.time = 0.0             # [s] since the first measurement
         self.unseen_time = 0.0      # [s] since the last measurement
+        # [s] since the last measurement or renewing silhouette (follow): the blind budget's clock
+        self.unsupported_time = 0.0
         self.moving = False         # velocity significant at the last measurement
         self.static_time = 0.0      # [s] since it was last found moving (or first measured)
         # Set by the caller while the track coasts (set_hidden): its predicted outline reaches
@@ -212,6 +215,7 @@ class Track:
             self.filter.predict(dt)
         self.time += dt
         self.unseen_time += dt
+        self.unsupported_time += dt
         self.static_time += dt
 
     def set_hidden(self, hidden):
@@ -232,19 +236,24 @@ class Track:
         self.hits += 1
         self.misses = 0
         self.unseen_time = 0.0
+        self.unsupported_time = 0.0
         self.hidden = False
         self.std_at_update = centre_std(self.filter.centre_covariance)
         self.centre_at_update = self.filter.centre
         self._remember(measurement)
 
-    def follow(self, measurement):
+    def follow(self, measurement, renew=False):
         """Correct the filter with ``measurement`` while the track goes on coasting.
 
         For evidence that is not a view of the obstacle's cells (a silhouette in the blind
         zone, :mod:`~dlgp_cbf_ros.perception.silhouettes`): the unseen clock, the miss count,
-        the hidden mark and the velocity window are left as they are.
+        the hidden mark and the velocity window are left as they are. With ``renew`` the
+        blind-zone budget (``TrackerParams.blind_coast_time``) starts again: it counts the
+        time since the last measurement or renewing silhouette (``unsupported_time``).
         """
         self.filter.update(measurement)
+        if renew:
+            self.unsupported_time = 0.0
 
     def peak_speed(self, span):
         """Largest estimated speed [m/s] after the updates of the last ``span`` [s] it was seen.
@@ -463,7 +472,7 @@ class Tracker:
         if p.coast_time <= 0.0:
             return track.misses > p.max_misses
         if self.hidden_in_blind_zone(track):
-            return track.unseen_time > p.blind_coast_time + 1e-9
+            return track.unsupported_time > p.blind_coast_time + 1e-9
         return (track.unseen_time > p.coast_time + 1e-9
                 or centre_std(track.filter.centre_covariance) > p.coast_max_std)
 
@@ -480,7 +489,7 @@ class Tracker:
         """
         p = self.params
         if self.hidden_in_blind_zone(track):
-            used = track.unseen_time / p.blind_coast_time
+            used = track.unsupported_time / p.blind_coast_time
         else:
             used = max(track.unseen_time / p.coast_time,
                        centre_std(track.filter.centre_covariance) / p.coast_max_std)
