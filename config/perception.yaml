@@ -15,6 +15,7 @@ perception_node:
     # Two tracked obstacles in one DBSCAN cluster, one moving, are split between their tracks
     # (docs/perception.md, Two tracked obstacles in one cluster; false: as published).
     split_shared_clusters: true
+    split_round_parts: false
     max_frame_gap: 1.0
     min_semi_axis: 0.05
     shape_aware_centres: true

@@ -619,6 +619,56 @@ def test_round_parts_fits_each_separate_arc_and_nothing_in_one_part():
     assert np.count_nonzero(facing) >= 6 and len(parts(short)) == 1
 
 
+def facing_arc(centre, radius, span, count, rng, noise):
+    """``count`` points [m] of a circle's arc, ``span`` (lo, hi) [rad] either side of its
+    bearing towards the origin, with radial noise [m]."""
+    facing = math.atan2(-centre[1], -centre[0])
+    angle = facing + rng.uniform(*span, count)
+    distance = radius + rng.normal(0.0, noise, count)
+    return np.asarray(centre) + distance[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1)
+
+
+def split_of(points):
+    """(cells, :func:`round_part_split` of them) for endpoints seen from the origin."""
+    from dlgp_cbf_ros.perception.measurement import round_part_split, ShapeParams
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
+    rows, cols, _ = geometry.cell_of(points)
+    cells, endpoint_cells = np.unique(rows * geometry.width + cols, return_inverse=True)
+    return geometry.centres(cells), round_part_split(
+        cells, geometry.width, geometry.centres(cells), points, endpoint_cells, np.zeros(2),
+        ShapeParams())
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_a_cluster_of_two_separate_circles_is_split_into_them(seed):
+    rng = np.random.default_rng(seed)
+    centres = ((2.0, 0.0), (2.0, 0.8))       # posts of radius 0.2 m, 0.4 m apart
+    points = np.concatenate([facing_arc(c, 0.2, (-1.0, 1.0), 40, rng, 0.005) for c in centres])
+    cell_centres, parts = split_of(points)
+    assert parts is not None and len(parts) == 2
+    for part in parts:
+        nearest = np.argmin([np.hypot(*(cell_centres[part].mean(axis=0) - c)) for c in centres])
+        assert np.all(np.hypot(*(cell_centres[part] - centres[nearest]).T) < 0.2 + 0.1)
+    assert sorted(np.concatenate(parts)) == list(range(len(cell_centres)))
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_a_circle_clustered_with_a_wall_is_left_whole(seed):
+    rng = np.random.default_rng(seed)
+    wall = np.column_stack([2.5 + rng.normal(0.0, 0.005, 30), np.linspace(0.5, 2.0, 30)])
+    post = facing_arc((2.0, 0.0), 0.2, (-1.0, 1.0), 40, rng, 0.005)
+    assert split_of(np.concatenate([post, wall]))[1] is None
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_the_two_flanks_of_one_circle_whose_middle_is_hidden_are_left_whole(seed):
+    # Each flank fits a firm circle on its own; the two circles overlap (one obstacle).
+    rng = np.random.default_rng(seed)
+    points = np.concatenate([facing_arc((2.0, 0.0), 0.3, span, 40, rng, 0.003)
+                             for span in ((-1.57, -0.6), (0.6, 1.57))])
+    assert split_of(points)[1] is None
+
+
 def test_round_outline_cells_a_beam_passes_through_are_not_remembered():
     # The robot stands 1.7 m before a post with a wall behind it: the far side of the fitted
     # outline is remembered (no beam reaches it) once its track has been static for

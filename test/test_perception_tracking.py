@@ -395,6 +395,39 @@ def test_two_movers_passing_within_the_cluster_radius_stay_two_tracks_with_split
     assert movers_passing_each_other(True, gap, speed) >= 0.95
 
 
+def movers_side_by_side(split, gap, seed=0, radius=0.25, speed=0.4):
+    """Share of scans from 1 s on in which both movers are tracked.
+
+    Two circles walk side by side, ``gap`` [m] apart (surface to surface), towards a standing
+    robot, from 4.5 m to 1.7 m ahead of it; tracked as in :func:`movers_passing_each_other`.
+    ``split``: ``split_round_parts``.
+    """
+    rng = np.random.default_rng(seed)
+    pipeline = PerceptionPipeline(PerceptionParams(split_round_parts=split))
+    lane = radius + gap / 2.0
+    movers = tuple(Circle((4.5, side * lane), radius, (-speed, 0.0)) for side in (-1, 1))
+    tracked = []
+    for step in range(70):
+        t = step * PERIOD
+        result = pipeline.process(render(movers, standing(t), t, rng), beam_angles(),
+                                  standing(t), t, RANGE_MIN, RANGE_MAX)
+        if t >= 1.0:
+            tracked.append(all(
+                any(math.hypot(track.x - mover.centre(t)[0], track.y - mover.centre(t)[1]) < 0.15
+                    and math.hypot(track.vx + speed, track.vy) < 0.25
+                    for track in result.memory.tracks)
+                for mover in movers))
+    return float(np.mean(tracked))
+
+
+@pytest.mark.parametrize('gap', [0.25, 0.4])
+def test_two_movers_side_by_side_within_the_cluster_radius_are_two_tracks_with_round_parts(gap):
+    # DBSCAN (eps 0.5 m) joins them from the first scan, so no two tracks ever claim the
+    # cluster and split_shared_clusters cannot part them: one ellipse between them.
+    assert movers_side_by_side(False, gap) <= 0.1
+    assert movers_side_by_side(True, gap) >= 0.9
+
+
 def test_peak_speed_is_the_fastest_estimate_of_the_last_views_however_long_unseen():
     tracker = Tracker(TrackerParams(coast_time=5.0))
     # 0.5 m/s for 2 s, then stopping over 1 s, then unseen (coasting) for 2 s.

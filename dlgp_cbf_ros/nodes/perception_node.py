@@ -67,6 +67,10 @@ PARAMETERS = (
               'confirmed tracks, one of them moving, is split between them before it is '
               'measured (two people passing within cluster_eps stay two tracks; false: as '
               'published)'),
+    ParamSpec('split_round_parts', False, 'a cluster whose 8-connected parts are all separate '
+              'circles (no two overlap) is measured as those circles: two people side by side '
+              'within cluster_eps, never tracked apart, are two obstacles (false: as '
+              'published)'),
     ParamSpec('max_frame_gap', 1.0, 'a longer time between scans resets the tracks', 0.01,
               100.0, unit='s'),
     ParamSpec('min_semi_axis', 0.05, 'lower bound of ellipse semi-axes', 0.001, 1.0, unit='m'),
@@ -298,7 +302,8 @@ def pipeline_params(values):
                 values.theta_noise_density, values.position_noise, values.axis_noise,
                 values.theta_noise, values.initial_speed_std, values.initial_accel_std)),
         memory=memory, cell_points=values.cell_points,
-        split_shared_clusters=values.split_shared_clusters)
+        split_shared_clusters=values.split_shared_clusters,
+        split_round_parts=values.split_round_parts)
 
 
 def grid_message(header, geometry, values):

@@ -139,24 +139,96 @@ def round_parts(cells, width, cell_centres, background, endpoints, endpoint_cell
     list of Measurement
         Round measurements of the parts; empty when the cluster is one part.
     """
+    part, count = connected_parts(cells, width)
+    if count < 2:
+        return []
+    found = []
+    for label in range(count):
+        members = part == label
+        if not np.all(background[members]):
+            continue
+        measurement = _firm_circle(members, cell_centres, endpoints, endpoint_cells, sensor_xy,
+                                   params)
+        if measurement is not None:
+            found.append(measurement)
+    return found
+
+
+def connected_parts(cells, width):
+    """8-connected parts of a set of grid cells (cells with no empty cell between them).
+
+    Parameters
+    ----------
+    cells : numpy.ndarray, shape (N,), int64
+        Flat indices of the cells on a grid ``width`` cells wide (row-major), N >= 1.
+    width : int
+
+    Returns
+    -------
+    part : numpy.ndarray, shape (N,), int
+        Part of each cell, 0 .. count - 1.
+    count : int
+    """
     rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), int(width))
     patch = np.zeros((rows.max() - rows.min() + 1, cols.max() - cols.min() + 1), dtype=bool)
     patch[rows - rows.min(), cols - cols.min()] = True
     labels, count = ndimage.label(patch, structure=np.ones((3, 3), dtype=bool))
+    return labels[rows - rows.min(), cols - cols.min()] - 1, count
+
+
+def _firm_circle(members, cell_centres, endpoints, endpoint_cells, sensor_xy, params):
+    """Round measurement of the cells ``members`` (mask) with a firm centre, or None.
+
+    Firm: the largest axis of the fit's centre covariance is within ``circle_max_rms``.
+    """
+    in_part = members[endpoint_cells]
+    if np.count_nonzero(in_part) < params.circle_min_points:
+        return None
+    measurement = measure_cluster(cell_centres[members], endpoints[in_part], sensor_xy, params)
+    if (measurement.round and np.sqrt(np.linalg.eigvalsh(measurement.centre_covariance)[-1])
+            <= params.circle_max_rms):
+        return measurement
+    return None
+
+
+def round_part_split(cells, width, cell_centres, endpoints, endpoint_cells, sensor_xy, params):
+    """Split a cluster that is not one circle into its parts, if each is a separate circle.
+
+    DBSCAN joins obstacles whose cells come within its radius (0.5 m): two people walking side
+    by side 0.4 m apart are one cluster from the first scan, so no track ever claims either of
+    them (:func:`~dlgp_cbf_ros.perception.clustering.split_shared_clusters` needs two), and
+    the cluster's bounding ellipse, between them, belongs to neither. The cluster is split
+    when it has two or more 8-connected parts, every part is a circle with a firm centre (as
+    in :func:`round_parts`), and no two of those circles overlap: two arcs of one obstacle
+    whose middle is hidden (in the blind zone, behind a post) fit circles about the same
+    centre, while separate obstacles cannot overlap. A part that is a line (a wall) leaves
+    the cluster whole.
+
+    Parameters
+    ----------
+    cells, width, cell_centres, endpoints, endpoint_cells, sensor_xy, params
+        As in :func:`round_parts`.
+
+    Returns
+    -------
+    list of numpy.ndarray or None
+        Per part, the positions of its cells in ``cells``; None if the cluster stays whole.
+    """
+    part, count = connected_parts(cells, width)
     if count < 2:
-        return []
-    part = labels[rows - rows.min(), cols - cols.min()]
-    found = []
-    for label in range(1, count + 1):
+        return None
+    split = []
+    for label in range(count):
         members = part == label
-        if not np.all(background[members]):
-            continue
-        in_part = members[endpoint_cells]
-        if np.count_nonzero(in_part) < params.circle_min_points:
-            continue
-        measurement = measure_cluster(cell_centres[members], endpoints[in_part], sensor_xy,
-                                      params)
-        if (measurement.round and np.sqrt(np.linalg.eigvalsh(measurement.centre_covariance)[-1])
-                <= params.circle_max_rms):
-            found.append(measurement)
-    return found
+        measurement = _firm_circle(members, cell_centres, endpoints, endpoint_cells, sensor_xy,
+                                   params)
+        if measurement is None:
+            return None
+        split.append((np.flatnonzero(members), measurement))
+    for k, (_, first) in enumerate(split):
+        for _, second in split[k + 1:]:
+            gap = np.hypot(first.ellipse.cx - second.ellipse.cx,
+                           first.ellipse.cy - second.ellipse.cy)
+            if gap < first.rim_radius + second.rim_radius:
+                return None
+    return [positions for positions, _ in split]

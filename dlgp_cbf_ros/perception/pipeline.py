@@ -16,8 +16,8 @@ from scipy.optimize import linear_sum_assignment
 
 from dlgp_cbf_ros.perception.clustering import cluster_cells, split_shared_clusters
 from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geometry
-from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, round_parts,
-                                                 ShapeParams)
+from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, round_part_split,
+                                                 round_parts, ShapeParams)
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
 from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
@@ -91,6 +91,11 @@ class PerceptionParams:
         before it is measured
         (:func:`~dlgp_cbf_ros.perception.clustering.split_shared_clusters`): two people
         passing each other within DBSCAN's radius stay two tracks.
+    split_round_parts : bool
+        False: published behaviour. True: a cluster whose 8-connected parts are all separate
+        circles is measured as those circles
+        (:func:`~dlgp_cbf_ros.perception.measurement.round_part_split`): two people walking
+        side by side within DBSCAN's radius, never tracked apart, are two obstacles.
     """
 
     resolution: float = 0.1
@@ -107,6 +112,7 @@ class PerceptionParams:
     memory: MemoryParams = field(default_factory=MemoryParams)
     cell_points: str = 'mean_return'
     split_shared_clusters: bool = True
+    split_round_parts: bool = False
 
 
 @dataclass(frozen=True)
@@ -305,12 +311,11 @@ class PerceptionPipeline:
             cluster_members, _ = split_shared_clusters(
                 occupancy.centres, cluster_members, *self.tracker.predicted_claims(),
                 p.cluster_min_samples, p.resolution)
-        cell_cluster = np.full(len(occupancy.cells), -1, dtype=np.int64)
-        for index, members in enumerate(cluster_members):
-            cell_cluster[members] = index
-        inside = occupancy.point_cell >= 0
-        point_cluster = np.full(len(endpoints.points), -1, dtype=np.int64)
-        point_cluster[inside] = cell_cluster[occupancy.point_cell[inside]]
+        point_cluster = self._point_clusters(occupancy, cluster_members)
+        if p.split_round_parts:
+            cluster_members = self._split_round_parts(geometry, occupancy, endpoints,
+                                                      cluster_members, point_cluster)
+            point_cluster = self._point_clusters(occupancy, cluster_members)
         ranges = np.asarray(ranges, dtype=float)
         measurements = []
         for index, members in enumerate(cluster_members):
@@ -477,6 +482,37 @@ class PerceptionPipeline:
                                              *track.filter.axes), True, False, covariance,
                                      track.rim_radius),
                          renew=self.params.memory.silhouette_renews)
+
+    @staticmethod
+    def _point_clusters(occupancy, cluster_members):
+        """(M,) cluster index of each scan endpoint, -1 outside every cluster."""
+        cell_cluster = np.full(len(occupancy.cells), -1, dtype=np.int64)
+        for index, members in enumerate(cluster_members):
+            cell_cluster[members] = index
+        inside = occupancy.point_cell >= 0
+        point_cluster = np.full(len(occupancy.point_cell), -1, dtype=np.int64)
+        point_cluster[inside] = cell_cluster[occupancy.point_cell[inside]]
+        return point_cluster
+
+    def _split_round_parts(self, geometry, occupancy, endpoints, cluster_members, point_cluster):
+        """Clusters with every part of them split off that :func:`round_part_split` allows."""
+        position = np.empty(len(occupancy.cells), dtype=np.int64)
+        split_members = []
+        for index, members in enumerate(cluster_members):
+            parts = None
+            if len(members) >= 2 * self.params.cluster_min_samples:
+                in_cluster = point_cluster == index
+                position[members] = np.arange(len(members))
+                parts = round_part_split(occupancy.cells[members], geometry.width,
+                                         occupancy.centres[members],
+                                         endpoints.points[in_cluster],
+                                         position[occupancy.point_cell[in_cluster]],
+                                         endpoints.sensor_xy, self.params.shape)
+            if parts is None:
+                split_members.append(members)
+            else:
+                split_members.extend(members[part] for part in parts)
+        return split_members
 
     def _cell_points(self, occupancy):
         return published_cell_points(occupancy, self.params.cell_points)
