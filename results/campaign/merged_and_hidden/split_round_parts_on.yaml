@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    split_round_parts: true
