@@ -583,25 +583,44 @@ def test_round_parts_remember_the_unseen_side_of_a_post_clustered_with_another()
         assert np.all(distance <= 0.04)
 
 
+def facing_arc(centre, radius, span, count, rng, noise):
+    """``count`` points [m] of a circle's arc, ``span`` (lo, hi) [rad] either side of its
+    bearing towards the origin, with radial noise [m]."""
+    facing = math.atan2(-centre[1], -centre[0])
+    angle = facing + rng.uniform(*span, count)
+    distance = radius + rng.normal(0.0, noise, count)
+    return np.asarray(centre) + distance[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1)
+
+
+def grid_cells_of(points):
+    """(geometry, cells, endpoint_cells): the 0.1 m cells of endpoints seen from the origin."""
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
+    rows, cols, _ = geometry.cell_of(points)
+    cells, endpoint_cells = np.unique(rows * geometry.width + cols, return_inverse=True)
+    return geometry, cells, endpoint_cells
+
+
+def split_of(points):
+    """(cell centres, :func:`round_part_split` of them) for endpoints seen from the origin."""
+    from dlgp_cbf_ros.perception.measurement import round_part_split, ShapeParams
+    geometry, cells, endpoint_cells = grid_cells_of(points)
+    return geometry.centres(cells), round_part_split(
+        cells, geometry.width, geometry.centres(cells), points, endpoint_cells, np.zeros(2),
+        ShapeParams())
+
+
 def test_round_parts_fits_each_separate_arc_and_nothing_in_one_part():
     # Two arcs of posts (radius 0.2 m, 0.4 m apart, 5 mm noise) seen from the origin: two
     # circles, each on its post; the cells of one arc alone are one part, so no circle (the
     # cluster's own measurement decides then); a short arc fixes no centre, so no circle.
     from dlgp_cbf_ros.perception.measurement import round_parts, ShapeParams
-    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
     rng = np.random.default_rng(1)
     centres = [np.array([2.0, 0.0]), np.array([2.0, 0.8])]
-    points = []
-    for centre in centres:
-        facing = math.atan2(-centre[1], -centre[0])
-        angle = facing + rng.uniform(-1.0, 1.0, 40)
-        radius = 0.2 + rng.normal(0.0, 0.005, 40)
-        points.append(centre + radius[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1))
-    points = np.concatenate(points)
+    points = np.concatenate([facing_arc(centre, 0.2, (-1.0, 1.0), 40, rng, 0.005)
+                             for centre in centres])
 
     def parts(points):
-        rows, cols, _ = geometry.cell_of(points)
-        cells, endpoint_cells = np.unique(rows * geometry.width + cols, return_inverse=True)
+        geometry, cells, endpoint_cells = grid_cells_of(points)
         return round_parts(cells, geometry.width, geometry.centres(cells),
                            np.ones(len(cells), dtype=bool), points, endpoint_cells, np.zeros(2),
                            ShapeParams())
@@ -617,26 +636,6 @@ def test_round_parts_fits_each_separate_arc_and_nothing_in_one_part():
     facing = np.abs(np.arctan2(offsets[:, 1], -offsets[:, 0])) < 0.25    # towards the origin
     short = np.concatenate([points[:40][facing], points[40:]])
     assert np.count_nonzero(facing) >= 6 and len(parts(short)) == 1
-
-
-def facing_arc(centre, radius, span, count, rng, noise):
-    """``count`` points [m] of a circle's arc, ``span`` (lo, hi) [rad] either side of its
-    bearing towards the origin, with radial noise [m]."""
-    facing = math.atan2(-centre[1], -centre[0])
-    angle = facing + rng.uniform(*span, count)
-    distance = radius + rng.normal(0.0, noise, count)
-    return np.asarray(centre) + distance[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1)
-
-
-def split_of(points):
-    """(cells, :func:`round_part_split` of them) for endpoints seen from the origin."""
-    from dlgp_cbf_ros.perception.measurement import round_part_split, ShapeParams
-    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 8.0)
-    rows, cols, _ = geometry.cell_of(points)
-    cells, endpoint_cells = np.unique(rows * geometry.width + cols, return_inverse=True)
-    return geometry.centres(cells), round_part_split(
-        cells, geometry.width, geometry.centres(cells), points, endpoint_cells, np.zeros(2),
-        ShapeParams())
 
 
 @pytest.mark.parametrize('seed', range(3))

@@ -494,20 +494,28 @@ class PerceptionPipeline:
         point_cluster[inside] = cell_cluster[occupancy.point_cell[inside]]
         return point_cluster
 
+    @staticmethod
+    def _part_inputs(geometry, occupancy, endpoints, members, in_cluster):
+        """Return the arguments of :func:`round_parts` and :func:`round_part_split` for a cluster.
+
+        Its cells (flat indices), the grid width, their centres, its endpoints, the position
+        of each endpoint's cell among the cluster's cells, and the sensor position.
+        """
+        position = np.empty(len(occupancy.cells), dtype=np.int64)
+        position[members] = np.arange(len(members))
+        return (occupancy.cells[members], geometry.width, occupancy.centres[members],
+                endpoints.points[in_cluster], position[occupancy.point_cell[in_cluster]],
+                endpoints.sensor_xy)
+
     def _split_round_parts(self, geometry, occupancy, endpoints, cluster_members, point_cluster):
         """Clusters with every part of them split off that :func:`round_part_split` allows."""
-        position = np.empty(len(occupancy.cells), dtype=np.int64)
         split_members = []
         for index, members in enumerate(cluster_members):
             parts = None
             if len(members) >= 2 * self.params.cluster_min_samples:
-                in_cluster = point_cluster == index
-                position[members] = np.arange(len(members))
-                parts = round_part_split(occupancy.cells[members], geometry.width,
-                                         occupancy.centres[members],
-                                         endpoints.points[in_cluster],
-                                         position[occupancy.point_cell[in_cluster]],
-                                         endpoints.sensor_xy, self.params.shape)
+                parts = round_part_split(
+                    *self._part_inputs(geometry, occupancy, endpoints, members,
+                                       point_cluster == index), self.params.shape)
             if parts is None:
                 split_members.append(members)
             else:
@@ -530,13 +538,10 @@ class PerceptionPipeline:
         if last is not None and stamp - last[0] < self.params.memory.background_age - 1e-9:
             parts[track] = last
             return last[1]
-        in_cluster = point_cluster == index
-        position = np.empty(len(occupancy.cells), dtype=np.int64)
-        position[members] = np.arange(len(members))
-        found = round_parts(occupancy.cells[members], geometry.width, occupancy.centres[members],
-                            background[members], endpoints.points[in_cluster],
-                            position[occupancy.point_cell[in_cluster]], endpoints.sensor_xy,
-                            self.params.shape)
+        cells, width, centres, points, point_cells, sensor_xy = self._part_inputs(
+            geometry, occupancy, endpoints, members, point_cluster == index)
+        found = round_parts(cells, width, centres, background[members], points, point_cells,
+                            sensor_xy, self.params.shape)
         parts[track] = (stamp, found)
         return found
 
