@@ -26,6 +26,7 @@ perception_node:
     gate_mahalanobis: 3.72
     unpaired_cost: 0.0
     gate_max_growth: 0.0
+    gate_round_tracks_only: false
     occluded_constant_velocity: false
     confirm_hits: 3
     max_misses: 5

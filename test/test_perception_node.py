@@ -210,6 +210,7 @@ def test_hidden_mover_parameters_reach_the_memory():
 
 
 @pytest.mark.parametrize('name, value', [('unpaired_cost', 0.5), ('gate_max_growth', 0.25),
+                                         ('gate_round_tracks_only', True),
                                          ('occluded_constant_velocity', True)])
 def test_tracker_parameters_reach_the_tracker(name, value):
     from types import SimpleNamespace

@@ -340,6 +340,24 @@ def test_a_moving_track_does_not_take_the_cluster_of_the_mover_merged_with_a_wal
         assert merged is mover
 
 
+@pytest.mark.parametrize('round_mover', [False, True])
+def test_the_round_tracks_only_growth_gate_spares_a_track_never_fitted_as_a_circle(round_mover):
+    # As above, but the gate applies only to tracks once fitted as circles: a mover seen only
+    # as an ellipse (a wall fragment DBSCAN split off and rejoined) still takes the big cluster.
+    tracker = Tracker(TrackerParams(gate_mahalanobis=0.0, gate_max_growth=0.25,
+                                    gate_round_tracks_only=True))
+    for frame in range(15):
+        view = Measurement(Ellipse(0.05 * frame, 0.0, 0.2, 0.2, 0.0), round=round_mover,
+                           rim_radius=0.2 if round_mover else 0.0)
+        (mover,) = tracker.step([view], PERIOD if frame else None)
+    assert mover.moving and (mover.rim_radius > 0.0) == round_mover
+    (merged,) = tracker.step([measurement(1.0, 0.2, 0.0, (0.75, 0.3))], PERIOD)
+    if round_mover:
+        assert merged is not mover and mover.misses == 1
+    else:
+        assert merged is mover
+
+
 @pytest.mark.parametrize('constant_velocity', [False, True])
 def test_partly_hidden_views_after_a_turn_back_do_not_extrapolate_the_turn(constant_velocity):
     # A mover at 0.25 m/s turns back; three clear views later it is only seen partly hidden

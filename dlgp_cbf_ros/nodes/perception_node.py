@@ -92,6 +92,9 @@ PARAMETERS = (
               'with a measurement whose major semi-axis is larger than its own by more than '
               'this: the mover merged with what it passes (0: off, as published; '
               'docs/perception.md)', 0.0, 10.0, unit='m'),
+    ParamSpec('gate_round_tracks_only', False, 'gate_max_growth applies only to tracks '
+              'fitted as a circle at least once, not to wall fragments reported moving '
+              '(false: every moving track; docs/perception.md)'),
     ParamSpec('occluded_constant_velocity', False, "zero a track's acceleration after an "
               'update with a partly hidden bounding ellipse, so it is not extrapolated from '
               'the last clear views (false: as published; docs/perception.md)'),
@@ -293,6 +296,7 @@ def pipeline_params(values):
         tracker=TrackerParams(
             gate_distance=values.gate_distance, gate_mahalanobis=values.gate_mahalanobis,
             unpaired_cost=values.unpaired_cost, gate_max_growth=values.gate_max_growth,
+            gate_round_tracks_only=values.gate_round_tracks_only,
             occluded_constant_velocity=values.occluded_constant_velocity,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,

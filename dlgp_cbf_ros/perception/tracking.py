@@ -57,6 +57,11 @@ class TrackerParams:
         such a measurement is the mover merged with what it passes (a wall, another obstacle;
         DBSCAN joins cells within 0.5 m), whose centre and velocity belong to neither. The
         track coasts on its prediction instead, and the merged cluster gets a track of its own.
+    gate_round_tracks_only : bool
+        False: ``gate_max_growth`` applies to every moving track. True: only to a moving track
+        fitted as a circle at least once (``Track.rim_radius`` > 0). A wall fragment that
+        DBSCAN splits and rejoins can be reported moving; the gate would keep its track off the
+        whole wall, and the track would coast on as a mover the barrier follows.
     occluded_constant_velocity : bool
         False: published behaviour. True: after an update with a partly hidden bounding
         ellipse (its centre noise inflated, ``KalmanParams.occluded_noise_factor``) the track's
@@ -101,6 +106,7 @@ class TrackerParams:
     gate_mahalanobis: float = 3.72
     unpaired_cost: float = 0.0
     gate_max_growth: float = 0.0
+    gate_round_tracks_only: bool = False
     occluded_constant_velocity: bool = False
     confirm_hits: int = 3
     max_misses: int = 5
@@ -506,6 +512,7 @@ class Tracker:
         """(T, M) whether measurement m is too large for track t (``gate_max_growth``)."""
         p = self.params
         moving = np.array([track.moving and track.confirmed(p.confirm_hits)
+                           and (track.rim_radius > 0.0 or not p.gate_round_tracks_only)
                            for track in self.tracks])
         track_axes = np.array([track.filter.ellipse(p.min_semi_axis).a for track in self.tracks])
         measured_axes = np.array([m.ellipse.a for m in measurements])
