@@ -86,6 +86,7 @@ perception_node:
     memory_cut_silhouettes: true
     memory_silhouette_peak_speed: false
     memory_silhouette_renews: false
+    memory_hidden_needs_shadow: false
     # A blind cell whose beams all read too close (-inf) is seen on its bearing: turns do not
     # add to its travel (docs/perception.md, Too-close bearings).
     memory_too_close_bearings: true

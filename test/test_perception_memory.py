@@ -423,6 +423,28 @@ def test_hidden_mover_is_dropped_once_the_beams_through_it_return_from_beyond():
     assert vanish_at - PERIOD - 1e-9 <= last <= vanish_at + 1e-9
 
 
+@pytest.mark.parametrize('needs_shadow', [False, True])
+def test_a_hidden_mover_out_of_the_blind_zone_stays_hidden_only_in_a_too_close_shadow(
+        needs_shadow):
+    # Two movers marked hidden, both predicted 1.5 m away, out of the blind zone: behind a ring
+    # of returns at 1.0 m ahead (nothing refutes that prediction), and behind too-close beams
+    # to the left (something inside the minimum range may hide it). A third is still in the
+    # blind zone. Only the first is released, and only with the option.
+    from types import SimpleNamespace
+    ranges = np.full(BEAMS, 1.0)
+    left = np.abs(np.remainder(beam_angles() - math.pi / 2 + math.pi, 2 * math.pi) - math.pi)
+    ranges[left < 0.3] = -math.inf
+    free = FreeSpace(ranges, beam_angles(), (0.0, 0.0, 0.0), VLP16_RANGE_MIN, RANGE_MAX)
+    movers = [SimpleNamespace(moving=True, hidden=True) for _ in range(3)]
+    cores = np.array([[1.5, 0.0], [0.0, 1.5], [0.5, 0.0]])
+    pipeline = PerceptionPipeline(PerceptionParams(memory=MemoryParams(
+        hidden_needs_shadow=needs_shadow)))
+    outline_blind, candidate = pipeline._blind_candidates(
+        movers, cores, np.full(3, 0.1), np.full(3, 0.3), free)
+    assert list(outline_blind) == [False, False, True]
+    assert list(candidate) == [not needs_shadow, True, True]
+
+
 def test_memory_off_reports_no_coasting_track_and_no_remembered_cell():
     scenes = [(k * PERIOD, (0.0, 0.0, 0.0), [MOVER] + ([SCREEN] if k >= 20 else []))
               for k in range(25)]

@@ -202,10 +202,11 @@ def test_hidden_mover_parameters_reach_the_memory():
     from types import SimpleNamespace
     from dlgp_cbf_ros.nodes.perception_node import PARAMETERS, pipeline_params
     values = {spec.name: spec.default for spec in PARAMETERS}
+    assert not pipeline_params(SimpleNamespace(**values)).memory.hidden_needs_shadow
     values.update(memory_hidden_lanes=True, memory_hidden_skip_background=True,
-                  footprint_radius=0.3)
+                  memory_hidden_needs_shadow=True, footprint_radius=0.3)
     memory = pipeline_params(SimpleNamespace(**values)).memory
-    assert memory.hidden_lanes and memory.hidden_skip_background
+    assert memory.hidden_lanes and memory.hidden_skip_background and memory.hidden_needs_shadow
     assert memory.footprint_radius == 0.3
 
 

@@ -198,6 +198,11 @@ PARAMETERS = (
     ParamSpec('memory_silhouette_renews', False, 'with memory_blind_silhouettes, a silhouette '
               'that corrects a hidden mover restarts its memory_blind_track_timeout, which then '
               'bounds the time since its last view or fitting silhouette'),
+    ParamSpec('memory_hidden_needs_shadow', False, 'a mover hidden in the blind zone whose '
+              'predicted outline has left it stays hidden only while a beam through its core '
+              'reads too close (-inf); otherwise it coasts under memory_track_timeout (false: '
+              'hidden until evidence drops it; with a driver that drops too-close returns it is '
+              'released as soon as it leaves the blind zone)'),
     ParamSpec('memory_too_close_bearings', True, 'a remembered cell in the blind zone every '
               'beam through which reads too close (-inf, REP-117) is seen on its bearing: the '
               "robot's turns do not add to its travel, only its path does (no effect with a "
@@ -282,6 +287,7 @@ def pipeline_params(values):
                               cut_silhouettes=values.memory_cut_silhouettes,
                               silhouette_peak_speed=values.memory_silhouette_peak_speed,
                               silhouette_renews=values.memory_silhouette_renews,
+                              hidden_needs_shadow=values.memory_hidden_needs_shadow,
                               too_close_bearings=values.memory_too_close_bearings,
                               too_close_shadows=values.memory_too_close_shadows)
     return PerceptionParams(

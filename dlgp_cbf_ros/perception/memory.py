@@ -218,6 +218,14 @@ class MemoryParams:
         dropped ``blind_track_timeout`` after its last view. True: a silhouette that corrects it
         restarts that budget, which then bounds the time since the last view or fitting
         silhouette (a mover beside a robot jammed in a crowd can stay hidden for longer).
+    hidden_needs_shadow : bool
+        False: a mover marked hidden in the blind zone (``blind_track_timeout``) stays hidden
+        after its predicted outline has left the blind zone, until evidence drops it. True:
+        it then stays hidden only while a beam through its core reads too close (-inf), i.e.
+        something inside the minimum range may hide it; otherwise it coasts under
+        ``track_timeout`` like any other track (a prediction that drifted away, behind a wall,
+        was otherwise kept for the whole budget). No effect with ``hidden_lanes``, whose
+        lanes decide.
     too_close_bearings : bool
         A blind cell every beam through which reads too close (-inf) is seen on its bearing:
         the scan's turn does not add to its travel, only the path does (module docstring).
@@ -246,6 +254,7 @@ class MemoryParams:
     cut_silhouettes: bool = True
     silhouette_peak_speed: bool = False
     silhouette_renews: bool = False
+    hidden_needs_shadow: bool = False
     too_close_bearings: bool = True
     too_close_shadows: bool = True
 
@@ -352,6 +361,18 @@ class FreeSpace:
         """
         reach, rho = self.reach(points, half_sizes)
         return reach > rho + half_sizes
+
+    def too_close(self, points, half_sizes):
+        """Whether at least one beam through each disc reads too close (-inf).
+
+        Same parameters as :meth:`reach`; returns a bool array (N,), False for a disc
+        containing the sensor or outside the field of view.
+        """
+        points, half_sizes = self._discs(points, half_sizes)
+        if self.count < 2:
+            return np.zeros(len(points), dtype=bool)
+        return np.array([_too_close(self.ranges, x, y, radius, *self._frame(), True)
+                         for (x, y), radius in zip(points, half_sizes)], dtype=bool)
 
     def returned_beyond(self, points, half_sizes):
         """Whether every beam through each disc returned from beyond it (a finite valid range).

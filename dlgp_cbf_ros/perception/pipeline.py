@@ -372,22 +372,29 @@ class PerceptionPipeline:
                                 self._cell_points(occupancy), velocities, track_ids, tracks,
                                 status, memory)
 
-    @staticmethod
-    def _blind_candidates(coasting, cores, extents, free_space):
+    def _blind_candidates(self, coasting, cores, core_radii, extents, free_space):
         """Which coasting tracks may be movers hidden in the blind zone.
 
-        ``cores`` (T, 2) [m] are their predicted centres and ``extents`` (T,) [m] their
-        outlines' reach from them (major semi-axis plus a cell). Returns whether each outline
-        reaches into the blind zone, and whether each track is a candidate: reported moving,
-        and its outline in the blind zone or the track already marked hidden.
+        ``cores`` (T, 2) [m] are their predicted centres, ``core_radii`` (T,) [m] the radii of
+        their cores and ``extents`` (T,) [m] their outlines' reach from them (major semi-axis
+        plus a cell). Returns whether each outline reaches into the blind zone, and whether
+        each track is a candidate: reported moving, and its outline in the blind zone or the
+        track already marked hidden; with ``hidden_needs_shadow`` (and not ``hidden_lanes``,
+        whose lane decides), a hidden track whose outline has left the blind zone only while a
+        beam through its core reads too close.
         """
         distance = np.hypot(*(cores - free_space.sensor_xy).T)
         moving = np.array([track.moving for track in coasting])
         # A mover whose outline, not only its core, reaches into the blind zone may be
         # hidden: the beams through its core end on its near side.
         outline_blind = distance - extents < free_space.range_min
-        return outline_blind, moving & (outline_blind
-                                        | np.array([track.hidden for track in coasting]))
+        hidden = np.array([track.hidden for track in coasting])
+        if self.params.memory.hidden_needs_shadow and not self.params.memory.hidden_lanes:
+            # Out of the blind zone only something nearer than range_min can still hide it:
+            # elsewhere its prediction is in view, or behind what the scan sees, as for any
+            # coasting track.
+            hidden &= outline_blind | free_space.too_close(cores, core_radii)
+        return outline_blind, moving & (outline_blind | hidden)
 
     def _follow_silhouettes(self, free_space, runs, resolution, dt):
         """Correct coasting round movers in the blind zone by the too-close runs they fit.
@@ -418,10 +425,11 @@ class PerceptionPipeline:
         coasting = [track for track in tracker.coasting() if track.rim_radius > 0.0]
         if not coasting:
             return
-        extent = np.array([track.filter.ellipse(tracker.params.min_semi_axis).a
-                           for track in coasting]) + resolution
+        shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
+        extent = np.array([shape.a for shape in shapes]) + resolution
         _, candidate = self._blind_candidates(
-            coasting, np.array([track.filter.centre for track in coasting]), extent, free_space)
+            coasting, np.array([track.filter.centre for track in coasting]),
+            np.array([0.5 * max(shape.b, resolution) for shape in shapes]), extent, free_space)
         candidates = [track for track, keep in zip(coasting, candidate) if keep]
         if not candidates:
             return
@@ -644,7 +652,7 @@ class PerceptionPipeline:
             extent = np.array([shape.a for shape in shapes]) + geometry.resolution
             refuted = np.zeros(len(coasting), dtype=bool)
             if tracker.params.blind_coast_time > 0.0:
-                outline_blind, candidate = self._blind_candidates(coasting, cores, extent,
+                outline_blind, candidate = self._blind_candidates(coasting, cores, half, extent,
                                                                   free_space)
                 refuted[candidate] = free_space.returned_beyond(cores[candidate],
                                                                 half[candidate])
