@@ -25,8 +25,12 @@ perception_node:
     gate_distance: 1.0
     gate_mahalanobis: 3.72
     unpaired_cost: 0.0
-    gate_max_growth: 0.0
-    gate_round_tracks_only: false
+    # A moving track once fitted as a circle takes no measurement whose major semi-axis exceeds
+    # its own by more than 0.25 m: the mover merged with what it passes (docs/perception.md,
+    # The gate for round tracks only): collisions 25 -> 20 over 450 DLGP-CBF+ runs; the 320
+    # family runs of every method otherwise the same (2026-12-25).
+    gate_max_growth: 0.25
+    gate_round_tracks_only: true
     occluded_constant_velocity: false
     confirm_hits: 3
     max_misses: 5
