@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    memory_timeout: 600.0
