@@ -27,8 +27,9 @@ perception_node:
     unpaired_cost: 0.0
     # A moving track once fitted as a circle takes no measurement whose major semi-axis exceeds
     # its own by more than 0.25 m: the mover merged with what it passes (docs/perception.md,
-    # The gate for round tracks only): collisions 25 -> 20 over 450 DLGP-CBF+ runs; the 320
-    # family runs of every method otherwise the same (2026-12-25).
+    # The gate for round tracks only): DLGP-CBF+ collisions 42 -> 37 over 700 runs (seed 0:
+    # 25 -> 20, seed 1: 17 -> 17; within noise); the 320 family runs of the other methods the
+    # same (2026-12-25).
     gate_max_growth: 0.25
     gate_round_tracks_only: true
     occluded_constant_velocity: false
