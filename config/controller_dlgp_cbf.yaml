@@ -36,7 +36,8 @@ controller_node:
     planner_period: 0.2
     planner_lookahead: 0.5
     planner_hysteresis: 0.25
-    planner_mover_speed: 0.1   # tracked movers this fast are left to the safety filter
+    # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
+    planner_mover_speed: 0.0
     # Stall report (no progress while the nominal asks for motion; the command is unchanged).
     stall_window: 3.0
     stall_progress_ratio: 0.1

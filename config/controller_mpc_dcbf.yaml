@@ -32,4 +32,5 @@ controller_node:
     planner_period: 0.2
     planner_lookahead: 0.5
     planner_hysteresis: 0.25
-    planner_mover_speed: 0.1   # tracked movers this fast are left to the DCBF ellipse rows
+    # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
+    planner_mover_speed: 0.0

@@ -168,9 +168,9 @@ PARAMETERS = (
               'leading point', 0.05, 5.0, unit='m'),
     ParamSpec('planner_hysteresis', 0.25, 'planner: keep the previous route while it is at '
               'most this fraction longer than the best new one', 0.0, 10.0),
-    ParamSpec('planner_mover_speed', 0.1, 'planner: tracked_obstacles moving at least this fast '
-              'are left out of the map planned on (the safety filter handles them; 0: plan '
-              'around them too)', 0.0, 10.0, unit='m/s'),
+    ParamSpec('planner_mover_speed', 0.0, 'planner: 0 plans around movers too (their cells stay '
+              'in the map); > 0: tracked_obstacles moving at least this fast are left out of the '
+              'map planned on, to the safety filter', 0.0, 10.0, unit='m/s'),
     ParamSpec('stall_window', 3.0, 'CBF methods: stall test window (message time)', 0.1, 60.0,
               unit='s'),
     ParamSpec('stall_progress_ratio', 0.1, 'stall when the leading point travelled less than '
