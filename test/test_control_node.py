@@ -58,7 +58,9 @@ class Harness:
         if self.node.params.mode == 'filter':
             publishers.append(self.cmd_in)
         if self.node.params.nominal == 'planner':
-            publishers += [self.map, self.tracks]
+            publishers.append(self.map)
+        if self.node.tracks_for_planner:
+            publishers.append(self.tracks)
         assert spin(self.executor, lambda: all(p.get_subscription_count() > 0
                                                for p in publishers), timeout=5.0)
 
@@ -450,18 +452,19 @@ def test_goal_mode_stall_escape_follows_the_blocking_row_and_counts_the_escape(
     assert harness.node.counters['escapes'] == 1
 
 
+@pytest.mark.parametrize('mover_speed', [0.0, 0.1])
 @pytest.mark.parametrize('speed', [0.0, 0.5])
-def test_planner_leaves_moving_tracks_to_the_filter_and_plans_around_static_ones(
-        harness_factory, spin, speed):
-    harness = harness_factory(**PLANNER)
+def test_planner_plans_around_movers_unless_a_mover_speed_leaves_them_to_the_filter(
+        harness_factory, spin, speed, mover_speed):
+    harness = harness_factory(**dict(PLANNER, planner_mover_speed=mover_speed))
     obstacle = (1.05, 0.05, 0.3)
     harness.publish_map(100.0, [], discs=[obstacle],
                         tracks=[[*obstacle[:2], 0.3, 0.3, 0.0, 0.0, speed, 0.0, 0.0]])
     harness.publish_pair(100.0, [0.05, 0.05, 0.0])
     harness.wait_commands(spin, 1)
     u_nom_y = float(harness.last_status()['u_nom_y'])
-    if speed == 0.0:
-        assert abs(u_nom_y) > 0.1                 # around the static obstacle
+    if speed == 0.0 or mover_speed == 0.0:
+        assert abs(u_nom_y) > 0.1                 # around the obstacle in the map
     else:
         assert abs(u_nom_y) < 1e-6                # straight on: the mover is the filter's
 
@@ -473,7 +476,7 @@ def test_a_step_whose_map_never_comes_is_stopped_with_the_reason(harness_factory
     status = harness.last_status()
     assert harness.commands[-1].twist.linear.x == 0.0
     assert status['status'] == 'stopped'
-    assert f'no {MAP_TOPIC} and tracked_obstacles with the stamp' in status['reason']
+    assert f'no {MAP_TOPIC} with the stamp' in status['reason']
 
 
 def test_latest_sync_plans_on_the_newest_map_and_stops_without_one(harness_factory, spin):
