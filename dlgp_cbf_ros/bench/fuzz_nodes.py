@@ -866,7 +866,10 @@ def controller_target(method, mode, nominal, sync_mode='exact'):
             'goal': GOAL if mode == 'goal' else [math.nan, math.nan],
             'leading_point_distance': LEADING, 'max_linear_speed': MAX_LINEAR_SPEED,
             'min_linear_speed': MIN_LINEAR_SPEED, 'max_angular_speed': MAX_ANGULAR_SPEED,
-            'map_topic': map_topic, 'mpc_max_iter': 200}))
+            'map_topic': map_topic, 'mpc_max_iter': 200,
+            # A mover speed > 0 (not the default) gives the planner its tracked_obstacles
+            # subscription, so that it is fuzzed too.
+            'planner_mover_speed': 0.1}))
 
     topics = [
         FuzzTopic('odom', ros['Odometry'], _qos('SENSOR_PUB_QOS'), odometry_cases('odom'),
