@@ -372,6 +372,18 @@ class PerceptionPipeline:
                                 self._cell_points(occupancy), velocities, track_ids, tracks,
                                 status, memory)
 
+    @staticmethod
+    def _coasting_discs(coasting, shapes, resolution):
+        """Predicted centres (T, 2), core radii (T,) and outline reaches (T,) [m] of tracks.
+
+        ``shapes`` are their predicted ellipses. The core is the disc of half the minor
+        semi-axis (at least half a cell); the outline reaches the major semi-axis plus a cell
+        from the centre.
+        """
+        return (np.array([track.filter.centre for track in coasting]),
+                np.array([0.5 * max(shape.b, resolution) for shape in shapes]),
+                np.array([shape.a for shape in shapes]) + resolution)
+
     def _blind_candidates(self, coasting, cores, core_radii, extents, free_space):
         """Which coasting tracks may be movers hidden in the blind zone.
 
@@ -426,10 +438,8 @@ class PerceptionPipeline:
         if not coasting:
             return
         shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
-        extent = np.array([shape.a for shape in shapes]) + resolution
         _, candidate = self._blind_candidates(
-            coasting, np.array([track.filter.centre for track in coasting]),
-            np.array([0.5 * max(shape.b, resolution) for shape in shapes]), extent, free_space)
+            coasting, *self._coasting_discs(coasting, shapes, resolution), free_space)
         candidates = [track for track, keep in zip(coasting, candidate) if keep]
         if not candidates:
             return
@@ -647,9 +657,7 @@ class PerceptionPipeline:
         lanes = {}      # track id -> (hypothesis centres (H > 0, 2), their velocities (H, 2))
         if coasting:
             shapes = [track.filter.ellipse(tracker.params.min_semi_axis) for track in coasting]
-            cores = np.array([track.filter.centre for track in coasting])
-            half = np.array([0.5 * max(shape.b, geometry.resolution) for shape in shapes])
-            extent = np.array([shape.a for shape in shapes]) + geometry.resolution
+            cores, half, extent = self._coasting_discs(coasting, shapes, geometry.resolution)
             refuted = np.zeros(len(coasting), dtype=bool)
             if tracker.params.blind_coast_time > 0.0:
                 outline_blind, candidate = self._blind_candidates(coasting, cores, half, extent,
