@@ -54,13 +54,13 @@ class Harness:
         msg.pose.pose.orientation.w = 1.0
         self.odom_pub.publish(msg)
 
-    def scan(self, t, x, ranges=None):
+    def scan(self, t, x, ranges=None, range_min=RANGE_MIN):
         msg = LaserScan()
         msg.header.stamp = sec_to_stamp(t)
         msg.header.frame_id = 'base_scan'
         msg.angle_min, msg.angle_increment = ANGLE_MIN, ANGLE_INCREMENT
         msg.angle_max = ANGLE_MIN + ANGLE_INCREMENT * (BEAMS - 1)
-        msg.range_min, msg.range_max = RANGE_MIN, RANGE_MAX
+        msg.range_min, msg.range_max = range_min, RANGE_MAX
         if ranges is None:
             ranges = render([OBSTACLE], (x, 0.0, 0.0), t, self.rng)
         msg.ranges = [float(r) for r in ranges]
@@ -196,6 +196,30 @@ def test_memory_off_publishes_this_scan_only(executor, make_node, spin):
     assert harness.received['tracks'][-1].width == 0
     for grid, memory in zip(harness.received['grid'], harness.received['memory']):
         assert grid.data == memory.data
+
+
+def test_phantoms_of_unexplained_too_close_beams_join_the_cells_but_not_the_memory(
+        executor, make_node, spin):
+    harness = Harness(executor, make_node, spin, 'exact', memory_too_close_phantoms=True,
+                      memory_phantom_clearance=0.05, footprint_radius=0.2)
+    angles = ANGLE_MIN + ANGLE_INCREMENT * np.arange(BEAMS)
+    ranges = np.where(np.abs(angles - 1.0) < 0.3, -np.inf, np.inf)
+    for step in range(3):
+        t = 40.0 + 0.1 * step
+        harness.odom(t, 1.0)
+        harness.scan(t, 1.0, ranges=ranges, range_min=0.9)
+        assert harness.wait('tracks', step + 1)
+    cells = read_cloud(harness.received['cells'][-1], ('x', 'y', 'vx', 'vy', 'track_id'))
+    assert len(cells['x']) >= 3
+    offsets = np.column_stack([cells['x'] - 1.0, cells['y']])
+    np.testing.assert_allclose(np.hypot(*offsets.T), 0.25, atol=1e-6)
+    assert np.all(np.abs(np.arctan2(offsets[:, 1], offsets[:, 0]) - 1.0) < 0.3)
+    assert not np.any(cells['vx']) and not np.any(cells['vy'])
+    assert np.all(cells['track_id'] == -1)
+    assert not any(harness.received['memory'][-1].data)
+    values = {entry.key: entry.value for msg in harness.received['diag'][-1:]
+              for status in msg.status for entry in status.values}
+    assert int(values['phantom_points']) == len(cells['x'])
 
 
 def test_hidden_mover_parameters_reach_the_memory():

@@ -212,6 +212,16 @@ PARAMETERS = (
               'minimum range: it is kept as a blind cell (memory_blind_timeout, cleared only by '
               "returns from beyond it) and the robot's turns do not add to its travel (no "
               'effect with a driver that drops the returns inside its minimum range)'),
+    ParamSpec('memory_too_close_phantoms', False, 'a too-close beam (-inf, REP-117) through '
+              'no seen, remembered or coasting cell inside the minimum range gets a phantom '
+              'point footprint_radius + memory_phantom_clearance from the LiDAR on obstacle_cells '
+              '(at rest, not remembered, not on obstacle_memory): an obstacle the memory never '
+              'had (a mover that entered the blind zone untracked) is assumed as near as it can '
+              'be short of a contact (no effect with a driver that drops the returns inside its '
+              'minimum range, nor on MPC-DCBF, which reads tracked_obstacles)'),
+    ParamSpec('memory_phantom_clearance', 0.1, 'with memory_too_close_phantoms, where a phantom '
+              "is beyond the footprint (the barrier's safety margin keeps the robot from "
+              'approaching it)', 0.0, 1.0, unit='m'),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -289,7 +299,9 @@ def pipeline_params(values):
                               silhouette_renews=values.memory_silhouette_renews,
                               hidden_needs_shadow=values.memory_hidden_needs_shadow,
                               too_close_bearings=values.memory_too_close_bearings,
-                              too_close_shadows=values.memory_too_close_shadows)
+                              too_close_shadows=values.memory_too_close_shadows,
+                              too_close_phantoms=values.memory_too_close_phantoms,
+                              phantom_clearance=values.memory_phantom_clearance)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),
@@ -491,8 +503,14 @@ class PerceptionNode(ManagedNode):
         self.publish_if_matched(self.memory_pub, lambda: grid_message(
             header, result.geometry, result.memory.grid if result.memory is not None
             else result.grid * np.uint8(100)))
-        self.cells_pub.publish(cells_message(header, content.cell_points,
-                                             content.cell_velocities, content.cell_track_ids))
+        points, velocities, track_ids = (content.cell_points, content.cell_velocities,
+                                         content.cell_track_ids)
+        if result.memory is not None and len(result.memory.phantom_points):
+            phantoms = result.memory.phantom_points
+            points = np.concatenate([points, phantoms])
+            velocities = np.concatenate([velocities, np.zeros_like(phantoms)])
+            track_ids = np.concatenate([track_ids, np.full(len(phantoms), -1, np.int32)])
+        self.cells_pub.publish(cells_message(header, points, velocities, track_ids))
         self.tracks_pub.publish(tracks_message(header, content.tracks))
         if self.markers_pub.get_subscription_count() > 0:
             # Markers are for viewers (RViz, a bag): built only when one is matched.
@@ -504,7 +522,7 @@ class PerceptionNode(ManagedNode):
             'cells': len(content.cell_centres), 'clusters': status.clusters,
             'skipped_clusters': status.skipped_clusters, 'tracks': status.tracks,
             'remembered_cells': status.remembered_cells, 'blind_cells': status.blind_cells,
-            'coasting_tracks': status.coasting_tracks})
+            'coasting_tracks': status.coasting_tracks, 'phantom_points': status.phantom_points})
 
     def report(self, level, message, stamp, values=None):
         """Publish one ``DiagnosticArray`` about the scan or odometry of ``stamp`` [s]."""

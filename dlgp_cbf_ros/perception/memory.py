@@ -233,6 +233,12 @@ class MemoryParams:
         A remembered cell one beam through which reads too close (-inf) is in the blind zone's
         shadow: it is treated as a blind cell (``blind_timeout``, cleared only by returns from
         beyond it) and the scan's turn does not add to its travel (module docstring).
+    too_close_phantoms : bool
+        A too-close (-inf) beam through no cell the perception holds inside the minimum range
+        gets a phantom point ``footprint_radius + phantom_clearance`` from the sensor, published
+        with the cells but not remembered (:mod:`~dlgp_cbf_ros.perception.phantoms`).
+    phantom_clearance : float
+        Where a phantom is, beyond the footprint [m]: 0 puts it on the footprint's edge.
     """
 
     static_timeout: float = 10.0
@@ -257,6 +263,8 @@ class MemoryParams:
     hidden_needs_shadow: bool = False
     too_close_bearings: bool = True
     too_close_shadows: bool = True
+    too_close_phantoms: bool = False
+    phantom_clearance: float = 0.1
 
 
 def trust_value(trust):
@@ -321,9 +329,17 @@ class FreeSpace:
 
     def block(self, points, half_sizes):
         """Mark the beams through discs (centres (N, 2) [m], radii (N,) [m]) as proving nothing."""
+        self.clear_beams(points, half_sizes, self.free)
+
+    def clear_beams(self, points, half_sizes, per_beam):
+        """Set ``per_beam`` (K,) to 0 on the beams through discs (centres (N, 2), radii (N,) [m]).
+
+        ``per_beam`` is indexed as :attr:`ranges`; a disc containing the sensor, or outside the
+        field of view of a scan that does not cover the full turn, clears nothing.
+        """
         if self.count < 2 or len(points) == 0:
             return
-        _clear_windows(self.free, *self._discs(points, half_sizes), *self._frame())
+        _clear_windows(per_beam, *self._discs(points, half_sizes), *self._frame())
 
     def _frame(self):
         """Sensor position, first beam's bearing, increment and wrap, as the kernels take them."""
@@ -730,7 +746,8 @@ class ObstacleMemory:
             value = getattr(self.params, name)
             if not value > 0.0:
                 raise ValueError(f'memory {name} must be > 0, got {value}')
-        for name in ('background_age', 'blind_track_timeout', 'footprint_radius'):
+        for name in ('background_age', 'blind_track_timeout', 'footprint_radius',
+                     'phantom_clearance'):
             value = getattr(self.params, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'memory {name} must be finite and >= 0, got {value}')

@@ -23,6 +23,7 @@ from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
                                             round_outline_cells, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
+from dlgp_cbf_ros.perception.phantoms import phantom_points, unexplained_too_close
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
 from dlgp_cbf_ros.perception.segmentation import background_cells
 from dlgp_cbf_ros.perception.silhouettes import (cut_silhouette_centre, round_silhouette_centre,
@@ -136,6 +137,9 @@ class PerceptionStatus:
         (0 with memory off).
     coasting_tracks : int
         Confirmed tracks reported at their prediction, unseen in this scan.
+    phantom_points : int
+        Phantoms of too-close beams nothing held explains (``MemoryParams.too_close_phantoms``;
+        :mod:`~dlgp_cbf_ros.perception.phantoms`).
     """
 
     degraded: bool
@@ -148,6 +152,7 @@ class PerceptionStatus:
     remembered_cells: int = 0
     blind_cells: int = 0
     coasting_tracks: int = 0
+    phantom_points: int = 0
 
 
 @dataclass(frozen=True)
@@ -175,6 +180,9 @@ class MemoryOutput:
         Their grid values.
     tracks : list of TrackEstimate
         Confirmed tracks measured in this scan, then the coasting ones (``unseen_time`` > 0).
+    phantom_points : numpy.ndarray, shape (P, 2)
+        Phantoms of too-close beams nothing held explains [m], at rest, in no cell of the grid
+        (``MemoryParams.too_close_phantoms``; :mod:`~dlgp_cbf_ros.perception.phantoms`).
     """
 
     grid: np.ndarray
@@ -184,6 +192,7 @@ class MemoryOutput:
     cell_track_ids: np.ndarray
     cell_values: np.ndarray
     tracks: list
+    phantom_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclass(frozen=True)
@@ -356,7 +365,7 @@ class PerceptionPipeline:
             velocities[members] = (estimate.vx, estimate.vy)
             track_ids[members] = estimate.id
         self._parts = parts
-        memory, counts = None, (0, 0, 0)
+        memory, counts = None, (0, 0, 0, 0)
         if self.memory is not None:
             sensor = sensor_pose(pose, p.scan_offset)
             free_space = FreeSpace(ranges, angles, sensor, range_min, range_max)
@@ -749,7 +758,15 @@ class PerceptionPipeline:
         grid[flat] = values
         points = np.concatenate([self._cell_points(occupancy), remembered.points, outline_points,
                                  *[geometry.centres(cells) for cells in ring_cells[1:]]])[order]
-        output = MemoryOutput(grid.reshape(geometry.height, geometry.width),
-                              geometry.centres(flat), points.reshape(-1, 2), cell_velocities,
-                              cell_ids, values, tracks + estimates)
-        return output, (len(remembered.cells), remembered.blind, len(estimates))
+        centres = geometry.centres(flat)
+        phantoms = np.zeros((0, 2))
+        if self.params.memory.too_close_phantoms:
+            unexplained = unexplained_too_close(free_space, centres,
+                                                geometry.resolution / math.sqrt(2.0))
+            phantoms = phantom_points(free_space, unexplained,
+                                      self.params.memory.footprint_radius
+                                      + self.params.memory.phantom_clearance, geometry)
+        output = MemoryOutput(grid.reshape(geometry.height, geometry.width), centres,
+                              points.reshape(-1, 2), cell_velocities, cell_ids, values,
+                              tracks + estimates, phantoms)
+        return output, (len(remembered.cells), remembered.blind, len(estimates), len(phantoms))
