@@ -710,6 +710,25 @@ def test_round_outline_cells_a_beam_passes_through_are_not_remembered():
     assert not np.any(free.visible_free(centres, np.full(len(centres), 0.1 / math.sqrt(2.0))))
 
 
+@pytest.mark.parametrize('gap, outlined', [(-0.01, False), (0.01, True)])
+def test_a_fitted_circle_overlapping_the_robot_footprint_gives_no_outline(gap, outlined):
+    # A wide arc fitted to the end of a wall can put the circle's rim through the robot; its
+    # outline cells beside the sensor could never be refuted (a planner then finds the robot's
+    # own cell occupied for good). Such a fit gives no outline; one just clear of it does.
+    from types import SimpleNamespace
+    pipeline = PerceptionPipeline()
+    footprint = pipeline.params.memory.footprint_radius
+    radius = 0.9
+    centre = (radius + footprint + gap, 0.0)
+    circle = SimpleNamespace(ellipse=SimpleNamespace(cx=centre[0], cy=centre[1]),
+                             rim_radius=radius)
+    ranges = np.full(len(beam_angles()), math.inf)
+    free = FreeSpace(ranges, beam_angles(), (0.0, 0.0, 0.0), VLP16_RANGE_MIN, RANGE_MAX)
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 12.0)
+    cells, _ = pipeline._round_outlines(geometry, free, [circle], np.zeros(0, dtype=np.int64))
+    assert (len(cells) > 0) == outlined
+
+
 @dataclass(frozen=True)
 class StoppingCircle(Circle):
     """A Circle that stops at ``stop_time`` [s] and stays."""

@@ -105,7 +105,11 @@ outline of every track measured as a circle in this scan (the shape-aware centre
 reported static until its velocity test has evidence) are stored as if seen, at the nearest
 point of the fitted circle, except those this scan proves free (visible and passed by every
 beam through them); from then on they are remembered cells like any other, kept in the blind
-zone until returns from beyond them refute them. On by default since 2026-12-24 (DLGP-CBF+:
+zone until returns from beyond them refute them. A fitted circle whose disc overlaps the
+robot's footprint (``footprint_radius``) is a wrong fit (the end of a wall measured as a wide
+arc): it gives no outline, since its cells beside the sensor could never be refuted and a
+planner would find the robot's own cell occupied for as long as it stands there (2026-12-25).
+On by default since 2026-12-24 (DLGP-CBF+:
 static at-fault contacts 10 -> 2 over 325 worlds, the other methods unchanged within noise):
 docs/perception.md, "Round outlines", has the measurements.
 

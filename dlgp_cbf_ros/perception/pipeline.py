@@ -572,13 +572,19 @@ class PerceptionPipeline:
         parts[track] = (stamp, found)
         return found
 
-    @staticmethod
-    def _round_outlines(geometry, free_space, circles, seen):
+    def _round_outlines(self, geometry, free_space, circles, seen):
         """Outline cells of fitted ``circles`` (:func:`round_outline_cells`), and their points.
 
         ``circles`` are the measurements the caller selected (empty with ``round_outlines``
-        off).
+        off). A circle whose disc overlaps the robot's footprint (``footprint_radius`` about
+        the sensor) is a wrong fit, not an obstacle the robot stands in: it gives no outline
+        (its cells beside the sensor could never be refuted).
         """
+        footprint = self.params.memory.footprint_radius
+        circles = [m for m in circles
+                   if math.hypot(m.ellipse.cx - free_space.sensor_xy[0],
+                                 m.ellipse.cy - free_space.sensor_xy[1])
+                   >= m.rim_radius + footprint]
         if not circles:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
         return round_outline_cells(geometry, free_space,
