@@ -26,10 +26,12 @@ conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
   blocked) and at most about ``hysteresis`` longer than the best new one: two routes of nearly
   equal cost (the two sides of a wall) do not alternate from one replan to the next;
 - if the robot stands on a blocked cell (closer than footprint + margin: a mover came close, the
-  safety filter let it in), the blocked cells around it (within footprint + margin of it, joined
-  to it along cell sides, none touching an occupied cell along a side) are passable at
-  ``ESCAPE_COST`` times the cost, so the path first leaves the inflation by the shortest way; on
-  or beside an occupied cell, or with the goal blocked or unreachable, there is no path.
+  safety filter let it in), its cell and the blocked cells around it (within footprint + margin
+  of it, joined to it along cell sides, none touching an occupied cell along a side) are
+  passable at ``ESCAPE_COST`` times the cost, so the path first leaves the inflation by the
+  shortest way, also from a cell beside an occupied one (a robot that stopped 0.05-0.1 m from a
+  wall otherwise had no path until the time limit); on an occupied cell, or with the goal
+  blocked or unreachable, there is no path.
 
 Moving obstacles: the map holds a mover where it is now, so a path around it tends to lead into
 its way; :func:`clear_moving_obstacles` frees the cells of tracked obstacles that move, which the
@@ -286,13 +288,16 @@ class GridPlanner:
                             0.0, 1.0)
         blocked = clearance < inflation
         resolution = geometry.resolution
-        if (start_cell is not None and blocked[start_cell]
-                and clearance[start_cell] > ESCAPE_MIN_CLEARANCE_CELLS * resolution):
+        if start_cell is not None and blocked[start_cell] and not occupied.flat[start_cell]:
             rows, cols = np.divmod(np.arange(values.size), geometry.width)
             start_row, start_col = divmod(start_cell, geometry.width)
             near = (np.hypot(rows - start_row, cols - start_col) * resolution
                     <= inflation + resolution)
             zone = blocked & near & (clearance > ESCAPE_MIN_CLEARANCE_CELLS * resolution)
+            # The robot's own cell, even beside an occupied one: the robot stands there. A step
+            # out of it cannot slip between two occupied cells, since an escape cell touches
+            # none along a side.
+            zone[start_cell] = True
             # ndimage.label's default structure joins cells along sides only.
             labels, _ = ndimage.label(zone.reshape(values.shape))
             escape = labels.ravel() == labels.ravel()[start_cell]
@@ -338,7 +343,7 @@ class GridPlanner:
         start_cell = int(start_row[0] * width + start_col[0])
         cost, clearance = self.cell_costs(values, geometry, start_cell)
         if not math.isfinite(cost[start_cell]):
-            return self._no_path("the robot's cell is occupied or touches an occupied cell")
+            return self._no_path("the robot's cell is occupied")
         if self.previous_path is not None and self.settings.hysteresis > 0.0:
             route = np.zeros(values.size, dtype=bool)
             route[polyline_cells(self.previous_path, geometry)] = True
