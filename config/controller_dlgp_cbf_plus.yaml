@@ -54,6 +54,10 @@ controller_node:
     planner_hysteresis: 0.25
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
+    # A robot the filter let stop beside a wall plans its way out instead of having no path
+    # (docs/controller.md, Escape): DLGP-CBF+ keeps off walls; for the paper's DLGP-CBF and
+    # MPC-DCBF it turned time limits into wall contacts, so they keep the stop.
+    planner_escape_beside_occupied: true
     # Stall report (no progress while the nominal asks for motion; the command is unchanged).
     stall_window: 3.0
     stall_progress_ratio: 0.1

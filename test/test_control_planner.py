@@ -1,5 +1,6 @@
 """Grid planner, path follower, MPC path reference and stall detector (pure cores)."""
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -77,9 +78,9 @@ def test_no_path_when_the_goal_is_enclosed_or_blocked():
     assert enclosed.path.shape == (0, 2) and enclosed.cost == math.inf
     blocked = planner.plan(values, geometry, [0.0, 0.0], [2.05, 0.0])
     assert blocked.status == NO_PATH and 'inside the inflated obstacles' in blocked.reason
-    values[60, 60] = 100                                       # the robot's own cell
-    inside = planner.plan(values, geometry, [0.05, 0.05], [-3.0, 0.0])
-    assert inside.status == NO_PATH and "robot's cell is occupied" in inside.reason
+    values[60, 61] = 100                                       # a cell next to the robot
+    inside = planner.plan(values, geometry, [0.0, 0.0], [-3.0, 0.0])
+    assert inside.status == NO_PATH and 'touches an occupied cell' in inside.reason
 
 
 def test_goal_off_the_grid_is_approached_through_the_edge_toward_it():
@@ -125,13 +126,18 @@ def test_robot_inside_the_margin_band_first_leaves_it():
     assert min_distance(plan.path, occupied_centres(values, geometry)) > settings.footprint_radius
 
 
-def test_a_robot_beside_an_occupied_cell_plans_its_way_out_first():
+def test_with_escape_beside_occupied_a_robot_beside_a_wall_plans_its_way_out_first():
     # Stopped 0.05 m from a wall (the safety filter let it that near): its cell touches a wall
     # cell along a side, yet the robot stands there; the path leaves the wall by the shortest
-    # way, then goes to the goal, and never enters an occupied cell.
+    # way, then goes to the goal, and never enters an occupied cell. Without the option there
+    # is no path; on an occupied cell there is none either way.
     values, geometry = empty_grid()
     mark_segment(values, geometry, (-3.0, 0.15), (3.0, 0.15))  # the row of cells above y = 0.1
-    planner = GridPlanner(SETTINGS)
+    assert GridPlanner(SETTINGS).plan(values, geometry, [0.05, 0.05], [3.0, -2.0]).status \
+        == NO_PATH
+    planner = GridPlanner(replace(SETTINGS, escape_beside_occupied=True))
+    on_wall = planner.plan(values, geometry, [0.05, 0.15], [3.0, -2.0])
+    assert on_wall.status == NO_PATH
     plan = planner.plan(values, geometry, [0.05, 0.05], [3.0, -2.0])
     assert plan.status == PLANNED and plan.reaches_goal
     assert plan.path[3][1] < plan.path[0][1] - 0.1            # away from the wall first

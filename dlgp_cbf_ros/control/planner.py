@@ -29,9 +29,12 @@ conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
   safety filter let it in), its cell and the blocked cells around it (within footprint + margin
   of it, joined to it along cell sides, none touching an occupied cell along a side) are
   passable at ``ESCAPE_COST`` times the cost, so the path first leaves the inflation by the
-  shortest way, also from a cell beside an occupied one (a robot that stopped 0.05-0.1 m from a
-  wall otherwise had no path until the time limit); on an occupied cell, or with the goal
-  blocked or unreachable, there is no path.
+  shortest way; on or beside an occupied cell, or with the goal blocked or unreachable, there
+  is no path. With ``escape_beside_occupied`` a robot beside an occupied cell (not on one)
+  escapes too: a robot the filter let stop 0.05-0.1 m from a wall otherwise has no path until
+  it moves, and the controller stops it. That stop is a backstop for a filter that does not
+  keep off walls (MPC-DCBF's barrier has no walls; the paper's DLGP-CBF is in its relaxed
+  regime there), not for DLGP-CBF+, whose configuration turns the escape on.
 
 Moving obstacles: the map holds a mover where it is now, so a path around it tends to lead into
 its way; :func:`clear_moving_obstacles` frees the cells of tracked obstacles that move, which the
@@ -91,6 +94,9 @@ class PlannerSettings:
     hysteresis : float
         The previous route is kept while it is at most about this fraction longer than the
         best new one, >= 0 (0: always take the best).
+    escape_beside_occupied : bool
+        A robot on a blocked cell beside an occupied one also escapes the inflation (module
+        docstring); False: it has no path, and the controller stops it.
     """
 
     footprint_radius: float = 0.124
@@ -98,6 +104,7 @@ class PlannerSettings:
     clearance_distance: float = 0.3
     occupied_threshold: int = 50
     hysteresis: float = 0.25
+    escape_beside_occupied: bool = False
 
     def __post_init__(self):
         """Check ranges."""
@@ -288,12 +295,14 @@ class GridPlanner:
                             0.0, 1.0)
         blocked = clearance < inflation
         resolution = geometry.resolution
-        if start_cell is not None and blocked[start_cell] and not occupied.flat[start_cell]:
+        escape_floor = ESCAPE_MIN_CLEARANCE_CELLS * resolution
+        if (start_cell is not None and blocked[start_cell] and not occupied.flat[start_cell]
+                and (settings.escape_beside_occupied or clearance[start_cell] > escape_floor)):
             rows, cols = np.divmod(np.arange(values.size), geometry.width)
             start_row, start_col = divmod(start_cell, geometry.width)
             near = (np.hypot(rows - start_row, cols - start_col) * resolution
                     <= inflation + resolution)
-            zone = blocked & near & (clearance > ESCAPE_MIN_CLEARANCE_CELLS * resolution)
+            zone = blocked & near & (clearance > escape_floor)
             # The robot's own cell, even beside an occupied one: the robot stands there. A step
             # out of it cannot slip between two occupied cells, since an escape cell touches
             # none along a side.
@@ -343,7 +352,7 @@ class GridPlanner:
         start_cell = int(start_row[0] * width + start_col[0])
         cost, clearance = self.cell_costs(values, geometry, start_cell)
         if not math.isfinite(cost[start_cell]):
-            return self._no_path("the robot's cell is occupied")
+            return self._no_path("the robot's cell is occupied or touches an occupied cell")
         if self.previous_path is not None and self.settings.hysteresis > 0.0:
             route = np.zeros(values.size, dtype=bool)
             route[polyline_cells(self.previous_path, geometry)] = True

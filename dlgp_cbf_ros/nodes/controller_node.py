@@ -168,6 +168,10 @@ PARAMETERS = (
               'leading point', 0.05, 5.0, unit='m'),
     ParamSpec('planner_hysteresis', 0.25, 'planner: keep the previous route while it is at '
               'most this fraction longer than the best new one', 0.0, 10.0),
+    ParamSpec('planner_escape_beside_occupied', False, 'planner: a robot beside an occupied '
+              'cell (not on one) plans its way out of the inflation instead of having no path '
+              '(false: the controller stops it there; a backstop for a filter that does not keep '
+              'off walls)'),
     ParamSpec('planner_mover_speed', 0.0, 'planner: 0 plans around movers too (their cells stay '
               'in the map); > 0: tracked_obstacles moving at least this fast are left out of the '
               'map planned on, to the safety filter', 0.0, 10.0, unit='m/s'),
@@ -309,7 +313,8 @@ class ControllerNode(ManagedNode):
             self.planner = GridPlanner(PlannerSettings(
                 footprint_radius=p.footprint_radius, margin=p.planner_margin,
                 clearance_distance=p.planner_clearance_distance,
-                occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis))
+                occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis,
+                escape_beside_occupied=p.planner_escape_beside_occupied))
         self.tracks_for_planner = (self.planner is not None and not self.is_mpc
                                    and p.planner_mover_speed > 0.0)
         self.stall = None if self.is_mpc else StallDetector(
