@@ -503,14 +503,9 @@ class PerceptionNode(ManagedNode):
         self.publish_if_matched(self.memory_pub, lambda: grid_message(
             header, result.geometry, result.memory.grid if result.memory is not None
             else result.grid * np.uint8(100)))
-        points, velocities, track_ids = (content.cell_points, content.cell_velocities,
-                                         content.cell_track_ids)
-        if result.memory is not None and len(result.memory.phantom_points):
-            phantoms = result.memory.phantom_points
-            points = np.concatenate([points, phantoms])
-            velocities = np.concatenate([velocities, np.zeros_like(phantoms)])
-            track_ids = np.concatenate([track_ids, np.full(len(phantoms), -1, np.int32)])
-        self.cells_pub.publish(cells_message(header, points, velocities, track_ids))
+        cells = (result.memory.published_cells() if result.memory is not None
+                 else (result.cell_points, result.cell_velocities, result.cell_track_ids))
+        self.cells_pub.publish(cells_message(header, *cells))
         self.tracks_pub.publish(tracks_message(header, content.tracks))
         if self.markers_pub.get_subscription_count() > 0:
             # Markers are for viewers (RViz, a bag): built only when one is matched.

@@ -194,6 +194,18 @@ class MemoryOutput:
     tracks: list
     phantom_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
+    def published_cells(self):
+        """Points (M, 2) [m], velocities (M, 2) [m/s] and track ids (M,) for ``obstacle_cells``.
+
+        Every cell's point, then the phantoms, at rest and untracked (id -1).
+        """
+        phantoms = self.phantom_points
+        if not len(phantoms):
+            return self.cell_points, self.cell_velocities, self.cell_track_ids
+        return (np.concatenate([self.cell_points, phantoms]),
+                np.concatenate([self.cell_velocities, np.zeros_like(phantoms)]),
+                np.concatenate([self.cell_track_ids, np.full(len(phantoms), -1, np.int32)]))
+
 
 @dataclass(frozen=True)
 class PerceptionResult:
