@@ -10,8 +10,8 @@ from dlgp_cbf_ros.control.mpc_dcbf import (MPCDCBF, MPCSettings, path_reference_
                                            reference_points)
 from dlgp_cbf_ros.control.nominal import GoToGoal
 from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, geometry_of,
-                                          GridPlanner, NO_PATH, PLANNED, PlannerSettings,
-                                          project_on_path)
+                                          GridPlanner, moving_obstacle_zones, NO_PATH, PLANNED,
+                                          PlannerSettings, project_on_path)
 from dlgp_cbf_ros.control.stall import StallDetector
 from dlgp_cbf_ros.perception.grid import robot_centred_geometry
 
@@ -219,6 +219,53 @@ def test_moving_tracks_are_cleared_from_the_map_and_static_ones_kept():
                                   values)
     with pytest.raises(ValueError):
         clear_moving_obstacles(values, geometry, tracks[:, :5], 0.1)
+
+
+def test_a_movers_zone_is_its_ellipse_grown_by_inflation_and_headway_times_speed():
+    _, geometry = empty_grid()
+    inflation = SETTINGS.inflation_radius
+    # A round mover at 0.5 m/s, a slow one (0.05 m/s: 0.05 m of headway, less than a cell) and
+    # an elongated static track.
+    tracks = np.array([[1.0, 1.0, 0.2, 0.2, 0.0, 0.5, 0.0, 0.0, 0.0],
+                       [-2.0, 2.0, 0.2, 0.2, 0.0, 0.0, 0.05, 0.0, 0.0],
+                       [-2.0, -2.0, 1.0, 0.1, 0.3, 0.0, 0.0, 0.0, 0.0]])
+    zones = moving_obstacle_zones(geometry, tracks, 1.0, inflation)
+    centres = geometry.centres(np.flatnonzero(zones.ravel()))
+    distance = np.hypot(*(centres - [1.0, 1.0]).T)
+    assert np.all(distance <= 0.2 + inflation + 0.5)           # only the mover's zone
+    outside = geometry.centres(np.flatnonzero(~zones.ravel()))
+    assert np.all(np.hypot(*(outside - [1.0, 1.0]).T) > 0.2 + inflation + 0.5 - 1e-9)
+    assert not moving_obstacle_zones(geometry, tracks[1:], 1.0, inflation).any()
+    assert not moving_obstacle_zones(geometry, np.empty((0, 9)), 1.0, inflation).any()
+    for headway, bad_tracks in ((0.0, tracks), (math.nan, tracks), (1.0, tracks[:, :5])):
+        with pytest.raises(ValueError):
+            moving_obstacle_zones(geometry, bad_tracks, headway, inflation)
+
+
+def test_a_route_keeps_out_of_a_movers_zone_where_there_is_room_and_crosses_it_where_not():
+    # A 2 m wide corridor along x with a mover in its lower half walking toward the robot.
+    values, geometry = empty_grid()
+    mark_segment(values, geometry, (-1.0, 1.0), (4.0, 1.0))
+    mark_segment(values, geometry, (-1.0, -1.0), (4.0, -1.0))
+    mover = np.array([[2.0, -0.45, 0.2, 0.2, 0.0, -0.3, 0.0, 0.0, 0.0]])
+    goal = [3.5, -0.45]
+    zones = moving_obstacle_zones(geometry, mover, 1.0, SETTINGS.inflation_radius)
+    plain = GridPlanner(SETTINGS).plan(values, geometry, [0.0, -0.45], goal)
+    zoned = GridPlanner(SETTINGS).plan(values, geometry, [0.0, -0.45], goal, zones)
+    assert plain.found and zoned.found and zoned.reaches_goal
+
+    def gap(path):
+        return float(np.min(np.hypot(*(path - mover[0, :2]).T)))
+    # Without zones the route runs through the mover's lane; with them it passes on the free
+    # side, at least the zone's width from the mover, until it turns back to the goal.
+    assert gap(plain.path) < 0.5
+    before_goal = zoned.path[zoned.path[:, 0] < 2.0]
+    assert gap(before_goal) > 0.2 + SETTINGS.inflation_radius + 0.3 - RESOLUTION
+    # A robot standing inside a zone has a path (the zone is costly, not blocked).
+    inside = GridPlanner(SETTINGS).plan(values, geometry, [1.6, -0.45], [0.0, -0.45], zones)
+    assert inside.found
+    with pytest.raises(ValueError):
+        GridPlanner(SETTINGS).plan(values, geometry, [0.0, -0.45], goal, zones[1:])
 
 
 def test_follower_equals_go_to_goal_on_a_straight_path_and_turns_along_a_bend():

@@ -39,6 +39,9 @@ conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
 Moving obstacles: the map holds a mover where it is now, so a path around it tends to lead into
 its way; :func:`clear_moving_obstacles` frees the cells of tracked obstacles that move, which the
 safety filter handles (as it does with the go-to-goal), and the planner plans around the rest.
+:func:`moving_obstacle_zones` marks instead the band around each mover that a barrier with a
+mover headway keeps the robot out of; its cells cost ``MOVER_ZONE_COST`` times more, so routes
+keep out of it where they can.
 
 Following: the carrot is the point ``lookahead`` ahead, along the path, of the leading point's
 projection on it; u_nom points from the leading point to the carrot, with the go-to-goal
@@ -69,6 +72,10 @@ ESCAPE_COST = 10.0
 # side (clearance 0.5 cell), so a diagonal step between two of them cannot cross a line of
 # occupied cells.
 ESCAPE_MIN_CLEARANCE_CELLS = 0.75
+# Per-metre cost factor of the cells in a mover's headway zone (moving_obstacle_zones): a route
+# around a zone is taken while it is at most about this many times longer than its part inside
+# the zone; finite, so that a robot inside a zone plans its way out of it.
+MOVER_ZONE_COST = 10.0
 # The path of cell centres turns in 45 degree steps; a moving average over this many cells on
 # each side (endpoints fixed) rounds the steps off. It moves a corner by less than a cell, inside
 # the margin.
@@ -315,7 +322,7 @@ class GridPlanner:
         cost[blocked] = math.inf
         return cost, clearance
 
-    def plan(self, values, geometry, start, goal):
+    def plan(self, values, geometry, start, goal, zones=None):
         """Plan from ``start`` toward ``goal`` on the grid.
 
         Parameters
@@ -329,6 +336,8 @@ class GridPlanner:
             Robot position in odom [m].
         goal : array_like, shape (2,)
             Goal in odom [m].
+        zones : numpy.ndarray, shape (height, width), bool, optional
+            Cells that cost ``MOVER_ZONE_COST`` times more (:func:`moving_obstacle_zones`).
 
         Returns
         -------
@@ -351,6 +360,10 @@ class GridPlanner:
             return self._no_path('the robot is outside the map')
         start_cell = int(start_row[0] * width + start_col[0])
         cost, clearance = self.cell_costs(values, geometry, start_cell)
+        if zones is not None:
+            if np.shape(zones) != values.shape:
+                raise ValueError(f'zones have shape {np.shape(zones)}, the grid {values.shape}')
+            cost[np.asarray(zones, dtype=bool).ravel()] *= MOVER_ZONE_COST
         if not math.isfinite(cost[start_cell]):
             return self._no_path("the robot's cell is occupied or touches an occupied cell")
         if self.previous_path is not None and self.settings.hysteresis > 0.0:
@@ -517,22 +530,74 @@ def clear_moving_obstacles(values, geometry, tracks, min_speed):
         raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
     moving = tracks[np.hypot(tracks[:, 5], tracks[:, 6]) >= min_speed]
     for x, y, a, b, theta in moving[:, :5]:
-        a, b = a + geometry.resolution, b + geometry.resolution
-        reach = max(a, b)
-        low = np.floor((np.array([x, y]) - reach - [geometry.origin_x, geometry.origin_y])
-                       / geometry.resolution).astype(int)
-        high = low + int(math.ceil(2.0 * reach / geometry.resolution)) + 1
-        cols = np.arange(max(low[0], 0), min(high[0], geometry.width))
-        rows = np.arange(max(low[1], 0), min(high[1], geometry.height))
-        if len(cols) == 0 or len(rows) == 0:
-            continue
-        dx = (geometry.origin_x + (cols[None, :] + 0.5) * geometry.resolution) - x
-        dy = (geometry.origin_y + (rows[:, None] + 0.5) * geometry.resolution) - y
-        along = (math.cos(theta) * dx + math.sin(theta) * dy) / a
-        across = (-math.sin(theta) * dx + math.cos(theta) * dy) / b
-        window = cleared[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
-        window[along ** 2 + across ** 2 <= 1.0] = 0
+        _ellipse_cells(cleared, geometry, x, y, a + geometry.resolution,
+                       b + geometry.resolution, theta, 0)
     return cleared
+
+
+def moving_obstacle_zones(geometry, tracks, headway, inflation):
+    """Cells where a robot centre is nearer a mover than ``headway`` seconds of its motion.
+
+    The DLGP-CBF+ barrier lowers a moving cluster's h by ``plus_mover_headway`` times its speed
+    (:mod:`dlgp_cbf_ros.barrier.dlgp_cbf_plus`), so the safety filter keeps the robot that much
+    further from a mover, in every direction. A path planned through that band leads the robot
+    where the filter will push it back: in a corridor a mover walks along, the robot retreats in
+    front of it the corridor's length. The zones tell the planner where that band is
+    (:meth:`GridPlanner.plan`, ``zones``).
+
+    Parameters
+    ----------
+    geometry : GridGeometry
+    tracks : array_like, shape (M, >= 7)
+        Tracked ellipses, columns ``x, y, a, b, theta, vx, vy`` first [m, m, m, m, rad, m/s,
+        m/s].
+    headway : float
+        Seconds of each mover's motion to keep between it and the robot's footprint [s], > 0.
+    inflation : float
+        Footprint radius plus margin [m], >= 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (height, width), bool
+        True on the cells whose centre lies inside a track's ellipse with both semi-axes grown
+        by ``inflation + headway * speed`` (it contains the ellipse's offset curve at that
+        distance), for the tracks whose ``headway * speed`` is at least one cell: a thinner
+        band is no wider than the map's own rounding.
+    """
+    if not (math.isfinite(headway) and headway > 0.0):
+        raise ValueError(f'headway must be positive, got {headway}')
+    if not (math.isfinite(inflation) and inflation >= 0.0):
+        raise ValueError(f'inflation must be finite and >= 0, got {inflation}')
+    zones = np.zeros((geometry.height, geometry.width), dtype=bool)
+    tracks = np.asarray(tracks, dtype=float)
+    if tracks.size == 0:
+        return zones
+    if tracks.ndim != 2 or tracks.shape[1] < 7 or not np.all(np.isfinite(tracks[:, :7])):
+        raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
+    bands = headway * np.hypot(tracks[:, 5], tracks[:, 6])
+    for (x, y, a, b, theta), band in zip(tracks[:, :5], bands):
+        if band >= geometry.resolution:
+            _ellipse_cells(zones, geometry, x, y, a + inflation + band, b + inflation + band,
+                           theta, True)
+    return zones
+
+
+def _ellipse_cells(grid, geometry, x, y, a, b, theta, value):
+    """Set the cells of ``grid`` whose centre lies inside the ellipse to ``value`` (in place)."""
+    reach = max(a, b)
+    low = np.floor((np.array([x, y]) - reach - [geometry.origin_x, geometry.origin_y])
+                   / geometry.resolution).astype(int)
+    high = low + int(math.ceil(2.0 * reach / geometry.resolution)) + 1
+    cols = np.arange(max(low[0], 0), min(high[0], geometry.width))
+    rows = np.arange(max(low[1], 0), min(high[1], geometry.height))
+    if len(cols) == 0 or len(rows) == 0:
+        return
+    dx = (geometry.origin_x + (cols[None, :] + 0.5) * geometry.resolution) - x
+    dy = (geometry.origin_y + (rows[:, None] + 0.5) * geometry.resolution) - y
+    along = (math.cos(theta) * dx + math.sin(theta) * dy) / a
+    across = (-math.sin(theta) * dx + math.cos(theta) * dy) / b
+    window = grid[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    window[along ** 2 + across ** 2 <= 1.0] = value
 
 
 def geometry_of(resolution, origin_x, origin_y, width, height):

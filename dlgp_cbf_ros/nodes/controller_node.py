@@ -47,7 +47,8 @@ from dlgp_cbf_ros.control.leading_point import (check_evaluation_point, from_uni
 from dlgp_cbf_ros.control.mpc_dcbf import MPCDCBF, MPCSettings, TRACK_FIELDS, validate_tracks
 from dlgp_cbf_ros.control.nominal import GoToGoal
 from dlgp_cbf_ros.control.planner import (clear_moving_obstacles, follow_path, geometry_of,
-                                          GridPlanner, NOMINALS, PlannerSettings)
+                                          GridPlanner, moving_obstacle_zones, NOMINALS,
+                                          PlannerSettings)
 from dlgp_cbf_ros.control.stall import StallDetector
 from dlgp_cbf_ros.nodes.clouds import read_cloud
 from dlgp_cbf_ros.nodes.constraint_cloud import constraint_from_cloud
@@ -175,6 +176,10 @@ PARAMETERS = (
     ParamSpec('planner_mover_speed', 0.0, 'planner: 0 plans around movers too (their cells stay '
               'in the map); > 0: tracked_obstacles moving at least this fast are left out of the '
               'map planned on, to the safety filter', 0.0, 10.0, unit='m/s'),
+    ParamSpec('planner_mover_headway', 0.0, "planner: > 0: cells nearer a tracked mover's "
+              'ellipse than footprint_radius + planner_margin + this time x its speed cost 10 '
+              'times more, so routes keep out of the band a barrier with a mover headway '
+              '(plus_mover_headway) keeps the robot out of; 0: off', 0.0, 60.0, unit='s'),
     ParamSpec('stall_window', 3.0, 'CBF methods: stall test window (message time)', 0.1, 60.0,
               unit='s'),
     ParamSpec('stall_progress_ratio', 0.1, 'stall when the leading point travelled less than '
@@ -316,7 +321,8 @@ class ControllerNode(ManagedNode):
                 occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis,
                 escape_beside_occupied=p.planner_escape_beside_occupied))
         self.tracks_for_planner = (self.planner is not None and not self.is_mpc
-                                   and p.planner_mover_speed > 0.0)
+                                   and (p.planner_mover_speed > 0.0
+                                        or p.planner_mover_headway > 0.0))
         self.stall = None if self.is_mpc else StallDetector(
             p.stall_window, p.stall_progress_ratio, p.stall_min_nominal_speed)
         # Only behind the go-to-goal: in filter mode the filter invents no motion, the planner
@@ -702,7 +708,7 @@ class ControllerNode(ManagedNode):
         return buffer.get(key)
 
     def movers_input(self, stamp, obstacles):
-        """Return the tracks whose movers the planner leaves out at ``stamp`` (None: not yet).
+        """Return the tracks the planner clears or zones at ``stamp`` (None: not yet).
 
         MPC-DCBF plans with the tracks of its own pair; CBF methods with those of the stamp.
         """
@@ -713,17 +719,20 @@ class ControllerNode(ManagedNode):
         return np.empty((0, len(TRACK_FIELDS)))
 
     def replan(self, stamp, pose, grid, tracks):
-        """Plan to the goal on ``grid = (values, geometry)`` without the movers of ``tracks``.
+        """Plan to the goal on ``grid = (values, geometry)``, zoning or clearing ``tracks``.
 
         A change between path and no path is published on diagnostics at once.
         """
         values, geometry = grid
         before = self.plan
         timer = time.perf_counter()
-        if self.params.planner_mover_speed > 0.0:
-            values = clear_moving_obstacles(values, geometry, tracks,
-                                            self.params.planner_mover_speed)
-        self.plan = self.planner.plan(values, geometry, pose[:2], self.goal)
+        p = self.params
+        if p.planner_mover_speed > 0.0:
+            values = clear_moving_obstacles(values, geometry, tracks, p.planner_mover_speed)
+        zones = (moving_obstacle_zones(geometry, tracks, p.planner_mover_headway,
+                                       self.planner.settings.inflation_radius)
+                 if p.planner_mover_headway > 0.0 else None)
+        self.plan = self.planner.plan(values, geometry, pose[:2], self.goal, zones)
         self.plan_ms = (time.perf_counter() - timer) * 1e3
         self.plan_time = stamp_to_sec(stamp)
         self.counters['replans'] += 1
