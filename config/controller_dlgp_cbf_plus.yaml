@@ -54,6 +54,10 @@ controller_node:
     planner_hysteresis: 0.25
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
+    # Routes keep out of the band the barrier's plus_mover_headway keeps the robot out of
+    # (docs/controller.md, Mover zones; keep the two equal): 325 planner worlds 315 / 1 / 0 / 9
+    # -> 324 / 0 / 0 / 1 (success / at fault / not at fault / time limit, 2026-12-25).
+    planner_mover_headway: 1.0
     # A robot the filter let stop beside a wall plans its way out instead of having no path
     # (docs/controller.md, Escape): DLGP-CBF+ keeps off walls; for the paper's DLGP-CBF and
     # MPC-DCBF it turned time limits into wall contacts, so they keep the stop.

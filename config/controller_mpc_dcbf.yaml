@@ -34,5 +34,7 @@ controller_node:
     planner_hysteresis: 0.25
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
+    # No mover headway in this barrier, so no mover zones (docs/controller.md, Mover zones).
+    planner_mover_headway: 0.0
     # The no-path stop beside a wall stays (docs/controller.md, Escape).
     planner_escape_beside_occupied: false

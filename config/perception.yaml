@@ -99,8 +99,9 @@ perception_node:
     # shadows): DLGP-CBF+ at-fault collisions 6 -> 3 of 325 worlds (2026-12-24).
     memory_too_close_shadows: true
     # Phantoms of too-close beams no held cell explains (docs/perception.md, Phantoms of
-    # unexplained too-close beams): off.
-    memory_too_close_phantoms: false
+    # unexplained too-close beams): DLGP-CBF+ at-fault collisions 6 -> 1 in 850 runs, 5 more
+    # time limits (2026-12-25).
+    memory_too_close_phantoms: true
     memory_phantom_clearance: 0.1
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

@@ -212,7 +212,7 @@ PARAMETERS = (
               'minimum range: it is kept as a blind cell (memory_blind_timeout, cleared only by '
               "returns from beyond it) and the robot's turns do not add to its travel (no "
               'effect with a driver that drops the returns inside its minimum range)'),
-    ParamSpec('memory_too_close_phantoms', False, 'a too-close beam (-inf, REP-117) through '
+    ParamSpec('memory_too_close_phantoms', True, 'a too-close beam (-inf, REP-117) through '
               'no seen, remembered or coasting cell inside the minimum range gets a phantom '
               'point footprint_radius + memory_phantom_clearance from the LiDAR on obstacle_cells '
               '(at rest, not remembered, not on obstacle_memory): an obstacle the memory never '

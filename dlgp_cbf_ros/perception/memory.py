@@ -267,7 +267,7 @@ class MemoryParams:
     hidden_needs_shadow: bool = False
     too_close_bearings: bool = True
     too_close_shadows: bool = True
-    too_close_phantoms: bool = False
+    too_close_phantoms: bool = True
     phantom_clearance: float = 0.1
 
 
