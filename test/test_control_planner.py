@@ -242,7 +242,7 @@ def test_a_movers_zone_is_its_ellipse_grown_by_inflation_and_headway_times_speed
             moving_obstacle_zones(geometry, bad_tracks, headway, inflation)
 
 
-def test_a_route_keeps_out_of_a_movers_zone_where_there_is_room_and_crosses_it_where_not():
+def test_a_route_keeps_out_of_a_movers_zone_where_there_is_room_and_leaves_one_it_starts_in():
     # A 2 m wide corridor along x with a mover in its lower half walking toward the robot.
     values, geometry = empty_grid()
     mark_segment(values, geometry, (-1.0, 1.0), (4.0, 1.0))

@@ -523,11 +523,7 @@ def clear_moving_obstacles(values, geometry, tracks, min_speed):
     if not (math.isfinite(min_speed) and min_speed > 0.0):
         raise ValueError(f'min_speed must be positive, got {min_speed}')
     cleared = np.array(values, copy=True)
-    tracks = np.asarray(tracks, dtype=float)
-    if tracks.size == 0:
-        return cleared
-    if tracks.ndim != 2 or tracks.shape[1] < 7 or not np.all(np.isfinite(tracks[:, :7])):
-        raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
+    tracks = _track_array(tracks)
     moving = tracks[np.hypot(tracks[:, 5], tracks[:, 6]) >= min_speed]
     for x, y, a, b, theta in moving[:, :5]:
         _ellipse_cells(cleared, geometry, x, y, a + geometry.resolution,
@@ -569,17 +565,23 @@ def moving_obstacle_zones(geometry, tracks, headway, inflation):
     if not (math.isfinite(inflation) and inflation >= 0.0):
         raise ValueError(f'inflation must be finite and >= 0, got {inflation}')
     zones = np.zeros((geometry.height, geometry.width), dtype=bool)
-    tracks = np.asarray(tracks, dtype=float)
-    if tracks.size == 0:
-        return zones
-    if tracks.ndim != 2 or tracks.shape[1] < 7 or not np.all(np.isfinite(tracks[:, :7])):
-        raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
+    tracks = _track_array(tracks)
     bands = headway * np.hypot(tracks[:, 5], tracks[:, 6])
     for (x, y, a, b, theta), band in zip(tracks[:, :5], bands):
         if band >= geometry.resolution:
             _ellipse_cells(zones, geometry, x, y, a + inflation + band, b + inflation + band,
                            theta, True)
     return zones
+
+
+def _track_array(tracks):
+    """``tracks`` as floats, shape (M, >= 7), (0, 7) when empty; ValueError if unusable."""
+    tracks = np.asarray(tracks, dtype=float)
+    if tracks.size == 0:
+        return np.empty((0, 7))
+    if tracks.ndim != 2 or tracks.shape[1] < 7 or not np.all(np.isfinite(tracks[:, :7])):
+        raise ValueError(f'tracks must be finite with at least 7 columns, got {tracks.shape}')
+    return tracks
 
 
 def _ellipse_cells(grid, geometry, x, y, a, b, theta, value):
