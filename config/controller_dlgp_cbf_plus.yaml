@@ -52,6 +52,11 @@ controller_node:
     planner_period: 0.2
     planner_lookahead: 0.5
     planner_hysteresis: 0.25
+    # The route being followed keeps cells with up to one cell less clearance than footprint +
+    # margin, so a door the map's rounding closes every other replan is not left and retried in
+    # turn (docs/controller.md, Route tolerance). DLGP-CBF+ only: for MPC-DCBF, whose barrier
+    # has no walls, it turned a time limit into a wall contact (walls_0_000).
+    planner_route_tolerance: 0.1
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
     # Routes keep out of the band the barrier's plus_mover_headway keeps the robot out of

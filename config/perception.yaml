@@ -38,6 +38,10 @@ perception_node:
     max_tracks: 128
     velocity_significance: 2.5
     velocity_window: 1.0
+    # A wall piece (never round, a >= 3 b) is reported with its velocity across it only: its
+    # visible part slides along it (docs/perception.md, Velocity along a wall piece): DLGP-CBF+
+    # outcomes the same or better, arrival shorter (2026-12-25).
+    axial_velocity_elongation: 3.0
     jerk_noise_density: 0.05
     shape_noise_density: 0.01
     theta_noise_density: 0.1
@@ -103,5 +107,9 @@ perception_node:
     # time limits (2026-12-25).
     memory_too_close_phantoms: true
     memory_phantom_clearance: 0.1
+    # No remembered cell under the robot (docs/perception.md, The robot's own cells): ends a
+    # planner's stop on its own occupied cell, but clears a cylinder's cells the robot stands
+    # within 0.07 m of (a creeping contact in crowds_0_069), so off (2026-12-25).
+    memory_clear_footprint: false
     # Background segmentation (docs/perception.md): 0 turns it off.
     memory_background_age: 1.0

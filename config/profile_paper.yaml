@@ -1,7 +1,7 @@
 # The paper's experiment as published (Table I): perception without the obstacle memory, without
 # the window test of slow movers, with cell centres on obstacle_cells (the paper's M_o), without
-# splitting clusters between tracks and without the growth gate, all five added after the
-# published results. Apply
+# splitting clusters between tracks, without the growth gate and without the axial rule for
+# wall pieces, all six added after the published results. Apply
 # it last (after config/perception.yaml), e.g. launch_all --params config/profile_paper.yaml.
 # The paper world sets range_min 0.1 m in its sensor section, so the memoryless grid is not
 # blinded there.
@@ -12,3 +12,4 @@ perception_node:
     cell_points: centre
     split_shared_clusters: false
     gate_max_growth: 0.0
+    axial_velocity_elongation: 0.0

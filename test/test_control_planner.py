@@ -204,6 +204,50 @@ def test_alternating_near_ties_flip_the_route_only_without_hysteresis(hysteresis
     assert len(set(sides)) == (2 if hysteresis == 0.0 else 1), sides
 
 
+def wall_with_door(free_cells):
+    """A wall across x = 2.05 from 2.5 m below to 2.5 m above the route, with a door of
+    ``free_cells`` free cells centred on it."""
+    values, geometry = empty_grid()
+    rows, cols, _ = geometry.cell_of(np.array([[WALL_X, START[1]]]))
+    door = int(rows[0]) - free_cells // 2 + np.arange(free_cells)
+    wall = np.setdiff1d(int(rows[0]) + np.arange(-25, 26), door)
+    values[wall, int(cols[0])] = 100
+    return values, geometry
+
+
+def crossing_offset(plan):
+    """|y - route y| where the path crosses the wall [m]."""
+    return abs(plan.path[np.argmin(np.abs(plan.path[:, 0] - WALL_X)), 1] - START[1])
+
+
+@pytest.mark.parametrize('tolerance', [0.0, 0.1])
+def test_a_door_narrowed_by_one_cell_keeps_the_route_through_it_only_with_route_tolerance(
+        tolerance):
+    # Five free cells: the middle one has 0.25 m clearance, above footprint + margin (0.224 m).
+    # One cell less (a jamb's corner cell hit from this viewpoint, missed from the last):
+    # 0.15 m, and the door closes for a planner without tolerance, which turns the robot round
+    # the wall; the door reopens at the next viewpoint, and so on.
+    planner = GridPlanner(replace(SETTINGS, route_tolerance=tolerance))
+    assert crossing_offset(planner.plan(*wall_with_door(5), START, GOAL)) < 0.3
+    narrowed = planner.plan(*wall_with_door(4), START, GOAL)
+    assert narrowed.status == PLANNED
+    if tolerance:
+        assert crossing_offset(narrowed) < 0.3
+    else:
+        assert crossing_offset(narrowed) > 2.5
+
+
+def test_route_tolerance_opens_no_new_route_and_keeps_none_through_a_door_too_narrow():
+    planner = GridPlanner(replace(SETTINGS, route_tolerance=0.1))
+    assert crossing_offset(planner.plan(*wall_with_door(4), START, GOAL)) > 2.5
+    planner.reset()
+    assert crossing_offset(planner.plan(*wall_with_door(5), START, GOAL)) < 0.3
+    # Two free cells: 0.05 m clearance, below the footprint.
+    assert crossing_offset(planner.plan(*wall_with_door(2), START, GOAL)) > 2.5
+    with pytest.raises(ValueError, match='route_tolerance'):
+        PlannerSettings(margin=0.1, route_tolerance=0.15)
+
+
 def test_moving_tracks_are_cleared_from_the_map_and_static_ones_kept():
     values, geometry = empty_grid()
     mark_segment(values, geometry, (1.0, -0.3), (1.0, 0.3))     # a mover's visible side

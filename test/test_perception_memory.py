@@ -729,6 +729,48 @@ def test_a_fitted_circle_overlapping_the_robot_footprint_gives_no_outline(gap, o
     assert (len(cells) > 0) == outlined
 
 
+@pytest.mark.parametrize('clear_footprint', [False, True])
+def test_a_circle_just_clear_of_the_footprint_outlines_no_cell_under_the_robot_with_clearing(
+        clear_footprint):
+    # The rim passes 0.01 m outside the footprint, so the cell holding its nearest point has
+    # its centre under the robot: stored as if seen, it would stay for the blind timeout.
+    from types import SimpleNamespace
+    pipeline = PerceptionPipeline(PerceptionParams(
+        memory=MemoryParams(clear_footprint=clear_footprint)))
+    footprint = pipeline.params.memory.footprint_radius
+    radius = 0.9
+    # The sensor 0.02 m short of its cell's centre plane, the rim point 0.134 m ahead of it,
+    # in the next cell, whose centre is 0.12 m from the sensor.
+    sensor = (0.03, 0.05)
+    circle = SimpleNamespace(ellipse=SimpleNamespace(cx=sensor[0] + radius + footprint + 0.01,
+                                                     cy=sensor[1]), rim_radius=radius)
+    free = FreeSpace(np.full(len(beam_angles()), math.inf), beam_angles(), (*sensor, 0.0),
+                     VLP16_RANGE_MIN, RANGE_MAX)
+    geometry = robot_centred_geometry((0.0, 0.0), 0.1, 12.0)
+    cells, _ = pipeline._round_outlines(geometry, free, [circle], np.zeros(0, dtype=np.int64))
+    under = np.hypot(*(geometry.centres(cells) - sensor).T) <= footprint
+    assert len(cells) > 0 and bool(np.any(under)) != clear_footprint
+
+
+@pytest.mark.parametrize('clear_footprint', [False, True])
+def test_a_remembered_cell_under_the_robot_is_cleared_only_with_footprint_clearing(
+        clear_footprint):
+    # The robot drives onto the cell it remembered 0.55 m ahead (a wrong memory: it would have
+    # hit it); no beam can refute a cell under the sensor.
+    memory, geometry, flat, no_evidence, range_min = one_cell_memory(
+        MemoryParams(clear_footprint=clear_footprint))
+    for k, x in enumerate((0.0, 0.3, 0.55)):
+        pose = (x, 0.05, 0.0)
+        free = FreeSpace(no_evidence, beam_angles(), pose, range_min, RANGE_MAX)
+        kept = memory.update(geometry, flat if k == 0 else flat[:0], flat if k == 0 else flat[:0],
+                             free, pose, k * PERIOD)
+    if clear_footprint:
+        assert len(kept.cells) == 0 and kept.cleared == 1 and kept.blind == 0
+        assert len(memory.records) == 0
+    else:
+        assert list(kept.cells) == list(flat) and kept.blind == 1
+
+
 @dataclass(frozen=True)
 class StoppingCircle(Circle):
     """A Circle that stops at ``stop_time`` [s] and stays."""

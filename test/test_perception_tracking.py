@@ -461,3 +461,80 @@ def test_peak_speed_is_the_fastest_estimate_of_the_last_views_however_long_unsee
     assert track.peak_speed(1.0) > speed + 0.2
     assert track.peak_speed(1.0) == pytest.approx(max(s for t, s in track.speeds if t >= 1.9))
     assert track.peak_speed(3.0) >= track.peak_speed(1.0)
+
+
+def slide(params, shape, along, across, frames=20):
+    """Track one non-round ellipse ``shape`` (a, b, theta) whose centre moves by ``along`` and
+    ``across`` its major axis [m/s]; return the last estimate."""
+    tracker = Tracker(params)
+    a, b, theta = shape
+    axis = np.array([math.cos(theta), math.sin(theta)])
+    normal = np.array([-axis[1], axis[0]])
+    for frame in range(frames):
+        centre = frame * PERIOD * (along * axis + across * normal)
+        tracker.step([measurement(a, b, theta, centre)], PERIOD if frame else None)
+    (track,) = tracker.tracks
+    return track, tracker.estimate(track)
+
+
+WALL_PIECE = (0.8, 0.1, 0.6)
+
+
+@pytest.mark.parametrize('elongation', [0.0, 3.0])
+def test_a_wall_piece_sliding_along_itself_is_static_with_the_axial_rule(elongation):
+    track, estimate = slide(TrackerParams(axial_velocity_elongation=elongation), WALL_PIECE,
+                            along=0.5, across=0.0)
+    if elongation:
+        assert not track.moving and estimate.vx == estimate.vy == 0.0
+    else:
+        assert track.moving and math.hypot(estimate.vx, estimate.vy) > 0.4
+
+
+def test_only_the_motion_across_a_wall_piece_is_reported_with_the_axial_rule():
+    _, estimate = slide(TrackerParams(axial_velocity_elongation=3.0), WALL_PIECE,
+                        along=0.4, across=0.3)
+    theta = WALL_PIECE[2]
+    velocity = np.array([estimate.vx, estimate.vy])
+    assert velocity @ [math.cos(theta), math.sin(theta)] == pytest.approx(0.0, abs=1e-12)
+    assert velocity @ [-math.sin(theta), math.cos(theta)] == pytest.approx(0.3, abs=0.05)
+
+
+@pytest.mark.parametrize('shape', [(0.25, 0.2, 0.6), (0.8, 0.3, 0.6)])
+def test_the_axial_rule_spares_tracks_shorter_than_the_elongation(shape):
+    # a < 3 b: a compact obstacle (a person, a box end-on), whose centre moves with it.
+    track, estimate = slide(TrackerParams(axial_velocity_elongation=3.0), shape,
+                            along=0.5, across=0.0)
+    assert track.moving and track.observable_direction is None
+    assert math.hypot(estimate.vx, estimate.vy) > 0.4
+
+
+def door_walls(half_width, thickness=0.15):
+    """Two 2.1-2.5 m walls along y = 0 with a door of ``2 * half_width`` [m] at x = 0."""
+    walls = []
+    for side in (-1.0, 1.0):
+        near, far = side * half_width, side * 2.5
+        walls += [Wall((near, 0.0), (far, 0.0)), Wall((near, thickness), (far, thickness)),
+                  Wall((near, 0.0), (near, thickness))]
+    return walls
+
+
+def through_the_door(t):
+    """Robot pose at ``t`` [s]: 0.6 m/s along +y through the door at x = 0, weaving."""
+    return (0.15 * math.sin(1.3 * t), -3.0 + 0.6 * t, math.pi / 2)
+
+
+def test_wall_pieces_seen_through_a_door_move_much_less_with_the_axial_rule():
+    # Approaching and crossing a 0.8 m door, the visible parts of the walls change from scan to
+    # scan and their bounding-ellipse centres slide along them: the published tracker reported
+    # pieces moving at up to 3.8 m/s (measured). Left with the rule: the view from inside the
+    # door, where the visible face of a wall changes side (0.75 m/s across it, measured).
+    reports = {}
+    for elongation in (0.0, 3.0):
+        params = PerceptionParams(tracker=TrackerParams(axial_velocity_elongation=elongation))
+        reports[elongation] = np.array([
+            math.hypot(track.vx, track.vy)
+            for _, result in drive(door_walls(0.4), 10.0, params=params, path=through_the_door)
+            for track in result.tracks])
+    assert reports[0.0].size > 100 and reports[3.0].size > 100
+    assert reports[0.0].max() > 2.0 and reports[3.0].max() < 1.0
+    assert np.mean(reports[3.0] > 0.1) < 0.5 * np.mean(reports[0.0] > 0.1)

@@ -25,6 +25,13 @@ conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
   cost, so the previous route is kept while it stays collision-free (a blocked cell stays
   blocked) and at most about ``hysteresis`` longer than the best new one: two routes of nearly
   equal cost (the two sides of a wall) do not alternate from one replan to the next;
+- route tolerance: cells within one cell of the previous path stay passable with up to
+  ``route_tolerance`` less clearance than footprint + margin. A door about as wide as the
+  inflated footprint is open or closed by the clearance of one cell at its narrowest, which the
+  map's rounding flips by a fraction of a cell as the viewpoint changes (a jamb's corner cell is
+  hit from one place and seen through from the next); without the tolerance the planner then
+  turns the robot away from the door it approaches and back to it once it has left, a cycle
+  that lasts until the time limit (``walls_0_072``);
 - if the robot stands on a blocked cell (closer than footprint + margin: a mover came close, the
   safety filter let it in), its cell and the blocked cells around it (within footprint + margin
   of it, joined to it along cell sides, none touching an occupied cell along a side) are
@@ -104,6 +111,9 @@ class PlannerSettings:
     escape_beside_occupied : bool
         A robot on a blocked cell beside an occupied one also escapes the inflation (module
         docstring); False: it has no path, and the controller stops it.
+    route_tolerance : float
+        Clearance below footprint + margin that the cells along the previous route may have and
+        stay passable [m], in [0, margin] (module docstring; 0: off).
     """
 
     footprint_radius: float = 0.124
@@ -112,15 +122,20 @@ class PlannerSettings:
     occupied_threshold: int = 50
     hysteresis: float = 0.25
     escape_beside_occupied: bool = False
+    route_tolerance: float = 0.0
 
     def __post_init__(self):
         """Check ranges."""
-        for name in ('footprint_radius', 'margin', 'clearance_distance', 'hysteresis'):
+        for name in ('footprint_radius', 'margin', 'clearance_distance', 'hysteresis',
+                     'route_tolerance'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be finite and >= 0, got {value}')
         if self.footprint_radius <= 0.0:
             raise ValueError(f'footprint_radius must be positive, got {self.footprint_radius}')
+        if self.route_tolerance > self.margin:
+            raise ValueError(f'route_tolerance {self.route_tolerance} exceeds margin '
+                             f'{self.margin}: the route would reach within the footprint')
         if not 1 <= self.occupied_threshold <= 100:
             raise ValueError(f'occupied_threshold must be in [1, 100], got '
                              f'{self.occupied_threshold}')
@@ -269,7 +284,7 @@ class GridPlanner:
             self._lengths[key] = lengths
         return self._graphs[key], self._lengths[key]
 
-    def cell_costs(self, values, geometry, start_cell=None):
+    def cell_costs(self, values, geometry, start_cell=None, route=None):
         """Per-metre cost of entering each cell (inf: blocked) and the cell clearance.
 
         Parameters
@@ -280,6 +295,8 @@ class GridPlanner:
         start_cell : int, optional
             Flat index of the robot's cell: if it is blocked, opens the blocked cells around it
             (escape, module docstring).
+        route : numpy.ndarray, shape (height * width,), bool, optional
+            Cells along the previous route, passable down to ``route_tolerance`` less clearance.
 
         Returns
         -------
@@ -301,6 +318,8 @@ class GridPlanner:
             cost += np.clip(1.0 - (clearance - inflation) / settings.clearance_distance,
                             0.0, 1.0)
         blocked = clearance < inflation
+        if route is not None and settings.route_tolerance > 0.0:
+            blocked &= ~(route & (clearance >= inflation - settings.route_tolerance))
         resolution = geometry.resolution
         escape_floor = ESCAPE_MIN_CLEARANCE_CELLS * resolution
         if (start_cell is not None and blocked[start_cell] and not occupied.flat[start_cell]
@@ -359,18 +378,20 @@ class GridPlanner:
         if not start_inside[0]:
             return self._no_path('the robot is outside the map')
         start_cell = int(start_row[0] * width + start_col[0])
-        cost, clearance = self.cell_costs(values, geometry, start_cell)
+        route = None
+        if self.previous_path is not None:
+            route = np.zeros(values.size, dtype=bool)
+            route[polyline_cells(self.previous_path, geometry)] = True
+            route = ndimage.binary_dilation(route.reshape(values.shape),
+                                            structure=np.ones((3, 3), dtype=bool)).ravel()
+        cost, clearance = self.cell_costs(values, geometry, start_cell, route)
         if zones is not None:
             if np.shape(zones) != values.shape:
                 raise ValueError(f'zones have shape {np.shape(zones)}, the grid {values.shape}')
             cost[np.asarray(zones, dtype=bool).ravel()] *= MOVER_ZONE_COST
         if not math.isfinite(cost[start_cell]):
             return self._no_path("the robot's cell is occupied or touches an occupied cell")
-        if self.previous_path is not None and self.settings.hysteresis > 0.0:
-            route = np.zeros(values.size, dtype=bool)
-            route[polyline_cells(self.previous_path, geometry)] = True
-            route = ndimage.binary_dilation(route.reshape(values.shape),
-                                            structure=np.ones((3, 3), dtype=bool)).ravel()
+        if route is not None and self.settings.hysteresis > 0.0:
             cost[route] /= 1.0 + self.settings.hysteresis
         graph, lengths = self._graph(geometry.height, width, geometry.resolution)
         # An edge costs its length times the cost of the cell it enters; an infinite weight is

@@ -173,6 +173,11 @@ PARAMETERS = (
               'cell (not on one) plans its way out of the inflation instead of having no path '
               '(false: the controller stops it there; a backstop for a filter that does not keep '
               'off walls)'),
+    ParamSpec('planner_route_tolerance', 0.0, 'planner: cells along the route being followed '
+              'stay passable with up to this less clearance than footprint_radius + '
+              'planner_margin, so a door the map rounding opens and closes by a fraction of a '
+              'cell is not left and retried in turn (at most planner_margin; 0: off)', 0.0, 2.0,
+              unit='m'),
     ParamSpec('planner_mover_speed', 0.0, 'planner: 0 plans around movers too (their cells stay '
               'in the map); > 0: tracked_obstacles moving at least this fast are left out of the '
               'map planned on, to the safety filter', 0.0, 10.0, unit='m/s'),
@@ -319,7 +324,8 @@ class ControllerNode(ManagedNode):
                 footprint_radius=p.footprint_radius, margin=p.planner_margin,
                 clearance_distance=p.planner_clearance_distance,
                 occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis,
-                escape_beside_occupied=p.planner_escape_beside_occupied))
+                escape_beside_occupied=p.planner_escape_beside_occupied,
+                route_tolerance=p.planner_route_tolerance))
         self.tracks_for_planner = (self.planner is not None and not self.is_mpc
                                    and (p.planner_mover_speed > 0.0
                                         or p.planner_mover_headway > 0.0))

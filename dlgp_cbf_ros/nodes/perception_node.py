@@ -106,6 +106,10 @@ PARAMETERS = (
     ParamSpec('velocity_window', 1.0, 'span of the window test: constant velocity fitted to '
               'the circle centres measured in this window (0: filter test only, as before)',
               0.0, 10.0, unit='s'),
+    ParamSpec('axial_velocity_elongation', 3.0, 'a track never fitted as a circle with a >= '
+              'this x b (a wall piece) is tested and reported with its velocity across its '
+              'major axis only: its visible part slides along it (0: off, as published; '
+              'docs/perception.md)', 0.0, 100.0),
     ParamSpec('jerk_noise_density', 0.05, 'white-jerk spectral density of the centre', 1e-6,
               100.0, unit='m^2/s^5'),
     ParamSpec('shape_noise_density', 0.01, 'random-walk density of the semi-axes', 1e-8, 10.0,
@@ -222,6 +226,10 @@ PARAMETERS = (
     ParamSpec('memory_phantom_clearance', 0.1, 'with memory_too_close_phantoms, where a phantom '
               "is beyond the footprint (the barrier's safety margin keeps the robot from "
               'approaching it)', 0.0, 1.0, unit='m'),
+    ParamSpec('memory_clear_footprint', False, 'no cell whose centre lies within '
+              'footprint_radius of the LiDAR is remembered: the robot stands there (a round '
+              "outline's cell under the robot otherwise stays for memory_blind_timeout, and the "
+              "planner finds the robot's own cell occupied; docs/perception.md)"),
     ParamSpec('memory_background_age', 1.0, 'background segmentation: a cell the memory has '
               'held as static this long (and the occupied cells touching it) is never clustered '
               'with other cells, so a mover beside a wall is its own obstacle (0: off)', 0.0,
@@ -301,7 +309,8 @@ def pipeline_params(values):
                               too_close_bearings=values.memory_too_close_bearings,
                               too_close_shadows=values.memory_too_close_shadows,
                               too_close_phantoms=values.memory_too_close_phantoms,
-                              phantom_clearance=values.memory_phantom_clearance)
+                              phantom_clearance=values.memory_phantom_clearance,
+                              clear_footprint=values.memory_clear_footprint)
     return PerceptionParams(
         resolution=values.resolution, grid_size=values.grid_size,
         scan_offset=(values.scan_offset_x, values.scan_offset_y, values.scan_offset_yaw),
@@ -318,7 +327,9 @@ def pipeline_params(values):
             occluded_constant_velocity=values.occluded_constant_velocity,
             confirm_hits=values.confirm_hits, max_misses=values.max_misses,
             max_tracks=values.max_tracks, velocity_significance=values.velocity_significance,
-            velocity_window=values.velocity_window, min_semi_axis=values.min_semi_axis,
+            velocity_window=values.velocity_window,
+            axial_velocity_elongation=values.axial_velocity_elongation,
+            min_semi_axis=values.min_semi_axis,
             kalman=KalmanParams(
                 values.jerk_noise_density, values.shape_noise_density,
                 values.theta_noise_density, values.position_noise, values.axis_noise,

@@ -124,6 +124,16 @@ remembered): :meth:`ObstacleMemory.established` tells the segmentation
 ``background_age``. A cell a moving track covers restarts that clock unless it is already
 established.
 
+The robot's body is free space: with ``clear_footprint`` no cell whose centre lies within
+``footprint_radius`` of the sensor is remembered or stored (as Nav2's costmaps clear the
+footprint). A cell there is a wrong memory: a round outline's cell whose rim point lies just
+outside the footprint, or a cell the odometry has moved. Left in place it stays for
+``blind_timeout``, since no beam can refute a cell under the sensor, and a planner finds the
+robot's own cell occupied and has no path for as long (``corridors_0_040``, 2026-12-25: a
+stop of 60 s until the time limit). Off by default: a cell whose centre is under the robot also
+holds the surface of an obstacle within 0.07 m of it, and clearing those let a jammed robot
+creep into a cylinder (docs/perception.md, "The robot's own cells").
+
 Values (those of the ``obstacle_memory`` grid): 100 seen in this scan; ``50 + floor(49 trust)``
 (50..99) remembered; 0 free or unknown. Every value > 0 is an obstacle for the barrier while it
 is in the memory, hence >= 50 (occupied by the usual threshold).
@@ -243,6 +253,9 @@ class MemoryParams:
         with the cells but not remembered (:mod:`~dlgp_cbf_ros.perception.phantoms`).
     phantom_clearance : float
         Where a phantom is, beyond the footprint [m]: 0 puts it on the footprint's edge.
+    clear_footprint : bool
+        No cell whose centre lies within ``footprint_radius`` of the sensor is remembered, nor
+        stored from a round outline: the robot's body is free space (module docstring).
     """
 
     static_timeout: float = 10.0
@@ -269,6 +282,7 @@ class MemoryParams:
     too_close_shadows: bool = True
     too_close_phantoms: bool = True
     phantom_clearance: float = 0.1
+    clear_footprint: bool = False
 
 
 def trust_value(trust):
@@ -547,7 +561,8 @@ class MemoryCells:
     blind : int
         How many of them are in the blind zone.
     cleared, forgotten : int
-        Cells removed in this scan by free-space evidence and by decay.
+        Cells removed in this scan by free-space evidence (and under the robot's body,
+        ``MemoryParams.clear_footprint``) and by decay.
     """
 
     cells: np.ndarray
@@ -835,8 +850,21 @@ class ObstacleMemory:
             self.params.too_close_shadows, updated, kept_cells, kept_points, kept_trust)
         self.records = updated[:stored]
         self._previous_free_space = free_space
-        return MemoryCells(kept_cells[:kept], kept_points[:kept],
-                           trust_value(kept_trust[:kept]), blind, cleared, forgotten)
+        kept_cells, kept_points, kept_trust = (kept_cells[:kept], kept_points[:kept],
+                                               kept_trust[:kept])
+        if self.params.clear_footprint:
+            sensor = free_space.sensor_xy
+            self.records = self.records[~under_footprint(geometry, self.records['cell'], sensor,
+                                                         self.params.footprint_radius)]
+            body = under_footprint(geometry, kept_cells, sensor, self.params.footprint_radius)
+            rho = np.hypot(*(geometry.centres(kept_cells[body]).reshape(-1, 2) - sensor).T)
+            blind -= int(np.count_nonzero(rho - geometry.resolution / math.sqrt(2.0)
+                                          < free_space.range_min))
+            cleared += int(np.count_nonzero(body))
+            kept_cells, kept_points, kept_trust = (kept_cells[~body], kept_points[~body],
+                                                   kept_trust[~body])
+        return MemoryCells(kept_cells, kept_points, trust_value(kept_trust), blind, cleared,
+                           forgotten)
 
     def established(self, geometry, cells, stamp):
         """Whether each cell has been remembered as static for ``background_age`` or longer.
@@ -913,6 +941,17 @@ class ObstacleMemory:
         Stamps are sums of floats: the age is inclusive, as the decay bounds are.
         """
         return stamp - since >= self.params.background_age - 1e-9
+
+
+def under_footprint(geometry, cells, sensor_xy, footprint_radius):
+    """Whether each cell's centre lies within ``footprint_radius`` [m] of ``sensor_xy`` [m].
+
+    ``cells`` are flat indices, shape (N,); returns a bool array of shape (N,). The cells the
+    robot's body covers (``MemoryParams.clear_footprint``).
+    """
+    centres = geometry.centres(np.asarray(cells, dtype=np.int64)).reshape(-1, 2)
+    return (np.hypot(centres[:, 0] - sensor_xy[0], centres[:, 1] - sensor_xy[1])
+            <= footprint_radius)
 
 
 def ellipse_cells(geometry, centre, a, b, theta):

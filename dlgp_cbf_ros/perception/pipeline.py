@@ -21,7 +21,8 @@ from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, r
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
 from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
-                                            round_outline_cells, SEEN, trust_value)
+                                            round_outline_cells, SEEN, trust_value,
+                                            under_footprint)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.phantoms import phantom_points, unexplained_too_close
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
@@ -590,7 +591,8 @@ class PerceptionPipeline:
         ``circles`` are the measurements the caller selected (empty with ``round_outlines``
         off). A circle whose disc overlaps the robot's footprint (``footprint_radius`` about
         the sensor) is a wrong fit, not an obstacle the robot stands in: it gives no outline
-        (its cells beside the sensor could never be refuted).
+        (its cells beside the sensor could never be refuted). With ``clear_footprint`` no
+        outline cell is under the robot's body either (``memory`` module docstring).
         """
         footprint = self.params.memory.footprint_radius
         circles = [m for m in circles
@@ -599,9 +601,13 @@ class PerceptionPipeline:
                    >= m.rim_radius + footprint]
         if not circles:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        return round_outline_cells(geometry, free_space,
-                                   [[m.ellipse.cx, m.ellipse.cy] for m in circles],
-                                   [m.rim_radius for m in circles], seen)
+        cells, points = round_outline_cells(geometry, free_space,
+                                            [[m.ellipse.cx, m.ellipse.cy] for m in circles],
+                                            [m.rim_radius for m in circles], seen)
+        if self.params.memory.clear_footprint:
+            body = under_footprint(geometry, cells, free_space.sensor_xy, footprint)
+            cells, points = cells[~body], points[~body]
+        return cells, points
 
     @staticmethod
     def _lane(free_space, track, half, contact, spacing):

@@ -13,6 +13,13 @@ their scatter. A bounding-ellipse centre of cells moves with the viewpoint and t
 quantisation by up to a cell (measured: +-0.06 m for a short wall seen from a weaving robot), far
 beyond ``position_noise``, so the window test would call such an obstacle moving; non-round
 obstacles are judged by the filter test alone.
+
+An elongated track that was never round (a wall piece seen through a door, cut by the grid's
+edge, an occluder or a grazing view) is a visible part of a longer outline: its centre slides
+along its major axis whenever the visible part changes, and that motion says nothing of the
+obstacle's (the aperture problem of a line seen through a window). With
+``axial_velocity_elongation`` > 0, only the velocity across such a track is tested and
+reported (:meth:`Track.classify`, :meth:`Tracker.estimate`).
 """
 
 from collections import deque
@@ -81,6 +88,13 @@ class TrackerParams:
         reported static (0 disables both tests: every velocity is reported).
     velocity_window : float
         Span of the window test [s] (0 disables it: the filter test alone, as before).
+    axial_velocity_elongation : float
+        0: off (published behaviour). > 0: a track never fitted as a circle whose ellipse has
+        ``a >= axial_velocity_elongation * b`` (at its last measurement) is tested and
+        reported with the velocity component across its major axis only (module docstring):
+        wall pieces whose visible part slides along the wall are not reported moving. An
+        elongated mover moving along its own long axis is then reported slower than it is
+        (docs/perception.md, Velocity along a wall piece).
     coast_time : float
         0: a confirmed track is deleted after ``max_misses`` frames without a measurement and
         is not reported while unseen. > 0 (perception memory): an unseen confirmed track coasts
@@ -113,6 +127,7 @@ class TrackerParams:
     max_tracks: int = 128
     velocity_significance: float = 2.5
     velocity_window: float = 1.0
+    axial_velocity_elongation: float = 3.0
     coast_time: float = 0.0
     coast_max_std: float = math.inf
     blind_coast_time: float = 0.0
@@ -196,6 +211,9 @@ class Track:
         # [s] since the last measurement or renewing silhouette (follow): the blind budget's clock
         self.unsupported_time = 0.0
         self.moving = False         # velocity significant at the last measurement
+        # Unit vector across the major axis when only that velocity component is observable
+        # (TrackerParams.axial_velocity_elongation), else None; set at each measurement.
+        self.observable_direction = None
         self.static_time = 0.0      # [s] since it was last found moving (or first measured)
         # Set by the caller while the track coasts (set_hidden): its predicted outline reaches
         # into the sensor's blind zone and no beam refutes it (TrackerParams.blind_coast_time).
@@ -280,17 +298,32 @@ class Track:
             self.window.append((self.time, np.array([ellipse.cx, ellipse.cy]),
                                 centre_noise(measurement, self.filter.params)))
 
-    def classify(self, significance, window):
-        """Set ``moving`` from the filter and window tests (module docstring)."""
+    def classify(self, significance, window, axial_elongation=0.0, min_semi_axis=0.05):
+        """Set ``moving`` from the filter and window tests (module docstring).
+
+        ``axial_elongation`` and ``min_semi_axis`` [m] are
+        ``TrackerParams.axial_velocity_elongation`` and ``min_semi_axis``: they decide
+        ``observable_direction``, along which alone the filter test is then made.
+        """
         while self.window and self.window[0][0] < self.time - window - 1e-9:
             self.window.popleft()
+        self.observable_direction = None
+        if axial_elongation > 0.0 and self.rim_radius == 0.0:
+            ellipse = self.filter.ellipse(min_semi_axis)
+            if ellipse.a >= axial_elongation * ellipse.b:
+                self.observable_direction = np.array([-math.sin(ellipse.theta),
+                                                      math.cos(ellipse.theta)])
         if significance <= 0.0:
             self.moving = True
             self.static_time = 0.0
             return
         kalman = self.filter
         velocity = kalman.velocity
-        filter_sq = velocity @ np.linalg.solve(kalman.velocity_covariance, velocity)
+        if self.observable_direction is None:
+            filter_sq = velocity @ np.linalg.solve(kalman.velocity_covariance, velocity)
+        else:
+            across = self.observable_direction
+            filter_sq = (across @ velocity) ** 2 / (across @ kalman.velocity_covariance @ across)
         moving = filter_sq >= significance ** 2
         if not moving and window > 0.0 and len(self.window) >= 3:
             times, centres, noises = (np.array(column) for column in zip(*self.window))
@@ -443,7 +476,8 @@ class Tracker:
                 assigned[index] = track
         for track in assigned:
             if track is not None:
-                track.classify(p.velocity_significance, p.velocity_window)
+                track.classify(p.velocity_significance, p.velocity_window,
+                               p.axial_velocity_elongation, p.min_semi_axis)
         return assigned
 
     def _assignment_cost(self, distance, admissible):
@@ -531,13 +565,19 @@ class Tracker:
 
         A coasting track keeps the static/moving decision of its last measurement (its growing
         covariance would otherwise turn every coasting mover static) and is grown by its
-        uncertainty (see :class:`TrackEstimate`).
+        uncertainty (see :class:`TrackEstimate`). Where only the motion across the track is
+        observable (``Track.observable_direction``), velocity and acceleration are reported
+        along that direction only.
         """
         kalman = track.filter
         velocity, acceleration = kalman.velocity, kalman.acceleration
         if not track.moving:
             velocity = np.zeros(2)
             acceleration = np.zeros(2)
+        elif track.observable_direction is not None:
+            across = track.observable_direction
+            velocity = (across @ velocity) * across
+            acceleration = (across @ acceleration) * across
         ellipse = kalman.ellipse(self.params.min_semi_axis)
         growth = 0.0
         if track.misses:

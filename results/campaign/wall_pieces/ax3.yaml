@@ -1,0 +1,3 @@
+perception_node:
+  ros__parameters:
+    axial_velocity_elongation: 3.0

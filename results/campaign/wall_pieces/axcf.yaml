@@ -1,0 +1,4 @@
+perception_node:
+  ros__parameters:
+    axial_velocity_elongation: 3.0
+    memory_clear_footprint: true

@@ -1,0 +1,6 @@
+perception_node:
+  ros__parameters:
+    axial_velocity_elongation: 3.0
+controller_node:
+  ros__parameters:
+    planner_route_tolerance: 0.1
