@@ -379,7 +379,8 @@ class GridPlanner:
             return self._no_path('the robot is outside the map')
         start_cell = int(start_row[0] * width + start_col[0])
         route = None
-        if self.previous_path is not None:
+        if self.previous_path is not None and (self.settings.hysteresis > 0.0
+                                               or self.settings.route_tolerance > 0.0):
             route = np.zeros(values.size, dtype=bool)
             route[polyline_cells(self.previous_path, geometry)] = True
             route = ndimage.binary_dilation(route.reshape(values.shape),

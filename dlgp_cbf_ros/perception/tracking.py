@@ -298,7 +298,7 @@ class Track:
             self.window.append((self.time, np.array([ellipse.cx, ellipse.cy]),
                                 centre_noise(measurement, self.filter.params)))
 
-    def classify(self, significance, window, axial_elongation=0.0, min_semi_axis=0.05):
+    def classify(self, significance, window, axial_elongation, min_semi_axis):
         """Set ``moving`` from the filter and window tests (module docstring).
 
         ``axial_elongation`` and ``min_semi_axis`` [m] are
