@@ -57,6 +57,9 @@ controller_node:
     # turn (docs/controller.md, Route tolerance). DLGP-CBF+ only: for MPC-DCBF, whose barrier
     # has no walls, it turned a time limit into a wall contact (walls_0_000).
     planner_route_tolerance: 0.1
+    # The robot's own cell is free for the planner (docs/controller.md, Own cell): a round
+    # outline's cell stored under the robot left it without a path (corridors_0_040).
+    planner_own_cell_free: true
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
     # Routes keep out of the band the barrier's plus_mover_headway keeps the robot out of

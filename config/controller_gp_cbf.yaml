@@ -35,6 +35,7 @@ controller_node:
     planner_lookahead: 0.5
     planner_hysteresis: 0.25
     planner_route_tolerance: 0.0
+    planner_own_cell_free: false
     # 0: movers stay in the map planned on (docs/controller.md, Movers); since 2026-12-25.
     planner_mover_speed: 0.0
     # No mover headway in this barrier, so no mover zones (docs/controller.md, Mover zones).

@@ -248,6 +248,24 @@ def test_route_tolerance_opens_no_new_route_and_keeps_none_through_a_door_too_na
         PlannerSettings(margin=0.1, route_tolerance=0.15)
 
 
+@pytest.mark.parametrize('own_cell_free', [False, True])
+def test_a_robot_on_a_remembered_cell_has_a_path_only_when_its_own_cell_counts_as_free(
+        own_cell_free):
+    # A round outline's cell stored under the robot, and one beside it: the robot stands there,
+    # so the map is wrong about its own cell.
+    values, geometry = empty_grid()
+    rows, cols, _ = geometry.cell_of(np.array([START]))
+    values[int(rows[0]), int(cols[0])] = 99
+    values[int(rows[0]) - 1, int(cols[0]) - 1] = 99
+    planner = GridPlanner(replace(SETTINGS, own_cell_free=own_cell_free,
+                                  escape_beside_occupied=True))
+    plan = planner.plan(values, geometry, START, GOAL)
+    if own_cell_free:
+        assert plan.status == PLANNED and plan.reaches_goal
+    else:
+        assert plan.status == NO_PATH and 'occupied' in plan.reason
+
+
 def test_moving_tracks_are_cleared_from_the_map_and_static_ones_kept():
     values, geometry = empty_grid()
     mark_segment(values, geometry, (1.0, -0.3), (1.0, 0.3))     # a mover's visible side

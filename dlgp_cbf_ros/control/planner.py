@@ -32,6 +32,10 @@ conventions, :class:`dlgp_cbf_ros.perception.grid.GridGeometry`):
   hit from one place and seen through from the next); without the tolerance the planner then
   turns the robot away from the door it approaches and back to it once it has left, a cycle
   that lasts until the time limit (``walls_0_072``);
+- own cell: with ``own_cell_free`` the robot's own cell is free whatever the map says there
+  (the robot stands on it): a round outline's cell the memory stored under the robot otherwise
+  leaves it without a path for as long as it is remembered (``corridors_0_040``, 61 s). The
+  escape below then applies as to any robot beside occupied cells;
 - if the robot stands on a blocked cell (closer than footprint + margin: a mover came close, the
   safety filter let it in), its cell and the blocked cells around it (within footprint + margin
   of it, joined to it along cell sides, none touching an occupied cell along a side) are
@@ -114,6 +118,10 @@ class PlannerSettings:
     route_tolerance : float
         Clearance below footprint + margin that the cells along the previous route may have and
         stay passable [m], in [0, margin] (module docstring; 0: off).
+    own_cell_free : bool
+        The robot's own cell counts as free: the robot stands on it, so an occupied value there
+        is a wrong memory (module docstring); the safety filter still has the cell. False: the
+        robot has no path while it stands on an occupied cell.
     """
 
     footprint_radius: float = 0.124
@@ -123,6 +131,7 @@ class PlannerSettings:
     hysteresis: float = 0.25
     escape_beside_occupied: bool = False
     route_tolerance: float = 0.0
+    own_cell_free: bool = False
 
     def __post_init__(self):
         """Check ranges."""
@@ -307,6 +316,8 @@ class GridPlanner:
         """
         settings = self.settings
         occupied = values >= settings.occupied_threshold
+        if settings.own_cell_free and start_cell is not None:
+            occupied.flat[start_cell] = False
         if occupied.any():
             clearance = (ndimage.distance_transform_edt(~occupied).ravel()
                          * geometry.resolution - 0.5 * geometry.resolution)

@@ -178,6 +178,9 @@ PARAMETERS = (
               'planner_margin, so a door the map rounding opens and closes by a fraction of a '
               'cell is not left and retried in turn (at most planner_margin; 0: off)', 0.0, 2.0,
               unit='m'),
+    ParamSpec('planner_own_cell_free', False, "planner: the robot's own cell counts as free "
+              '(it stands there; an occupied value is a wrong memory, which the safety filter '
+              'still has); false: no path while the robot stands on an occupied cell'),
     ParamSpec('planner_mover_speed', 0.0, 'planner: 0 plans around movers too (their cells stay '
               'in the map); > 0: tracked_obstacles moving at least this fast are left out of the '
               'map planned on, to the safety filter', 0.0, 10.0, unit='m/s'),
@@ -325,7 +328,8 @@ class ControllerNode(ManagedNode):
                 clearance_distance=p.planner_clearance_distance,
                 occupied_threshold=p.occupied_threshold, hysteresis=p.planner_hysteresis,
                 escape_beside_occupied=p.planner_escape_beside_occupied,
-                route_tolerance=p.planner_route_tolerance))
+                route_tolerance=p.planner_route_tolerance,
+                own_cell_free=p.planner_own_cell_free))
         self.tracks_for_planner = (self.planner is not None and not self.is_mpc
                                    and (p.planner_mover_speed > 0.0
                                         or p.planner_mover_headway > 0.0))
