@@ -853,13 +853,15 @@ class ObstacleMemory:
         kept_cells, kept_points, kept_trust = (kept_cells[:kept], kept_points[:kept],
                                                kept_trust[:kept])
         if self.params.clear_footprint:
-            sensor = free_space.sensor_xy
-            self.records = self.records[~under_footprint(geometry, self.records['cell'], sensor,
-                                                         self.params.footprint_radius)]
-            body = under_footprint(geometry, kept_cells, sensor, self.params.footprint_radius)
-            rho = np.hypot(*(geometry.centres(kept_cells[body]).reshape(-1, 2) - sensor).T)
-            blind -= int(np.count_nonzero(rho - geometry.resolution / math.sqrt(2.0)
-                                          < free_space.range_min))
+            sensor, radius = free_space.sensor_xy, self.params.footprint_radius
+            self.records = self.records[
+                cell_distances(geometry, self.records['cell'], sensor) > radius]
+            rho = cell_distances(geometry, kept_cells, sensor)
+            body = rho <= radius
+            # The kernel counted them as blind by its own rule (part of the cell within
+            # range_min).
+            blind -= int(np.count_nonzero(body & (rho - geometry.resolution / math.sqrt(2.0)
+                                                  < free_space.range_min)))
             cleared += int(np.count_nonzero(body))
             kept_cells, kept_points, kept_trust = (kept_cells[~body], kept_points[~body],
                                                    kept_trust[~body])
@@ -943,15 +945,14 @@ class ObstacleMemory:
         return stamp - since >= self.params.background_age - 1e-9
 
 
-def under_footprint(geometry, cells, sensor_xy, footprint_radius):
-    """Whether each cell's centre lies within ``footprint_radius`` [m] of ``sensor_xy`` [m].
+def cell_distances(geometry, cells, point):
+    """Distance of each cell's centre from ``point`` (x, y) [m], shape (N,) [m].
 
-    ``cells`` are flat indices, shape (N,); returns a bool array of shape (N,). The cells the
-    robot's body covers (``MemoryParams.clear_footprint``).
+    ``cells`` are flat indices, shape (N,). Cells within ``footprint_radius`` of the sensor are
+    under the robot's body (``MemoryParams.clear_footprint``).
     """
     centres = geometry.centres(np.asarray(cells, dtype=np.int64)).reshape(-1, 2)
-    return (np.hypot(centres[:, 0] - sensor_xy[0], centres[:, 1] - sensor_xy[1])
-            <= footprint_radius)
+    return np.hypot(centres[:, 0] - point[0], centres[:, 1] - point[1])
 
 
 def ellipse_cells(geometry, centre, a, b, theta):

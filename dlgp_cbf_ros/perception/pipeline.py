@@ -19,10 +19,9 @@ from dlgp_cbf_ros.perception.grid import GridGeometry, occupy, robot_centred_geo
 from dlgp_cbf_ros.perception.measurement import (measure_cluster, Measurement, round_part_split,
                                                  round_parts, ShapeParams)
 from dlgp_cbf_ros.perception.min_ellipse import Ellipse
-from dlgp_cbf_ros.perception.memory import (ellipse_cells, FreeSpace,
+from dlgp_cbf_ros.perception.memory import (cell_distances, ellipse_cells, FreeSpace,
                                             MemoryParams, ObstacleMemory, outline_cells,
-                                            round_outline_cells, SEEN, trust_value,
-                                            under_footprint)
+                                            round_outline_cells, SEEN, trust_value)
 from dlgp_cbf_ros.perception.occlusion import is_occluded
 from dlgp_cbf_ros.perception.phantoms import phantom_points, unexplained_too_close
 from dlgp_cbf_ros.perception.scan_projection import scan_endpoints, sensor_pose
@@ -605,8 +604,8 @@ class PerceptionPipeline:
                                             [[m.ellipse.cx, m.ellipse.cy] for m in circles],
                                             [m.rim_radius for m in circles], seen)
         if self.params.memory.clear_footprint:
-            body = under_footprint(geometry, cells, free_space.sensor_xy, footprint)
-            cells, points = cells[~body], points[~body]
+            clear = cell_distances(geometry, cells, free_space.sensor_xy) > footprint
+            cells, points = cells[clear], points[clear]
         return cells, points
 
     @staticmethod
